@@ -1,0 +1,75 @@
+"""``hriml-evaluate ckpt=<path>``: a trained forecaster and the baselines on synthetic or a user's data.
+
+Examples::
+
+    hriml-evaluate ckpt=outputs/train/<run>/checkpoints/best.ckpt
+    hriml-evaluate ckpt=... data=bvh 'data.paths=[../shared/data/mocap]' data.joint_map=auto
+    hriml-evaluate ckpt=... data=csv 'data.paths=[recording.csv]'
+
+The checkpoint fixes frame rate, window lengths and joint layout; the data are resampled and mapped to them.
+Writes ``summary.{csv,md}``, ``metrics.{csv,json}`` and ``figures/`` into ``out_dir`` (default: the run folder).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from hriml.apps._cli import user_errors
+
+log = logging.getLogger("hriml.evaluate")
+
+
+def evaluate(cfg: DictConfig) -> dict:
+    from hydra.utils import instantiate
+
+    from hriml.models.seq2seq import count_parameters
+    from hriml.training.checkpoint import load_forecast_module
+    from hriml.training.evaluation import atomic_write_text, evaluate_forecaster, plot_results, write_results
+
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
+    module = load_forecast_module(cfg.ckpt)
+    hp = module.hparams
+    data_cfg = OmegaConf.to_container(cfg.data, resolve=True)
+    # the checkpoint decides the model's rate, window and layout
+    data_cfg.update(fps=hp.fps, past_s=hp.t_in / hp.fps, future_s=hp.t_out / hp.fps, layout=hp.layout)
+    dm = instantiate(data_cfg, _convert_="all")
+    ds = dm.dataset(cfg.split)
+    if cfg.out_dir:
+        out = Path(cfg.out_dir)
+    else:
+        out = Path(HydraConfig.get().runtime.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    beam = cfg.beam_width if cfg.beam_width is not None else hp.net.get("beam_width")
+    t0 = time.perf_counter()
+    result = evaluate_forecaster(module.forecaster, ds, dm.fps, radius=cfg.radius, beam_width=beam)
+    source = data_cfg["source"]
+    files = data_cfg.get("paths") or []
+    extra = {"ckpt": str(cfg.ckpt), "model": hp.name, "n_params": count_parameters(module.forecaster.net),
+             "source": source, "files": [str(f) for f in files], "split": cfg.split, "layout": hp.layout,
+             "sequences": [s.source or s.subject for s in dm.splits[cfg.split]], "seconds": time.perf_counter() - t0}
+    title = cfg.title or f"{hp.name} on {source} ({cfg.split})"
+    metrics = write_results(result, out, dm.fps, extra, title=title)
+    if cfg.figures:
+        plot_results(result, out / "figures", hp.layout, dm.fps)
+    log.info("%s\n%s", title, (out / "summary.md").read_text().split("\n\n", 1)[-1])
+    log.info("results in %s", out)
+    return metrics
+
+
+@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@user_errors("hriml-evaluate")
+def main(cfg: DictConfig) -> None:
+    evaluate(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,157 @@
+"""``hriml-train``: train a pose forecaster (Hydra app; ``hriml-train --help`` lists the config groups).
+
+Writes into its run folder: ``config.yaml`` (resolved), ``checkpoints/{best,last}.ckpt``, ``metrics.json``,
+``metrics.csv`` (per future frame), ``summary.{csv,md}`` and ``figures/*.png``; the same go to an MLflow run.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from hriml.apps._cli import user_errors
+
+log = logging.getLogger("hriml.train")
+
+
+def run_dir_of(cfg: DictConfig) -> Path:
+    try:
+        return Path(HydraConfig.get().runtime.output_dir)
+    except ValueError:  # composed outside a Hydra app (tests, notebooks)
+        return Path(cfg.get("run_dir") or "outputs/train/manual")
+
+
+def _resume_path(cfg: DictConfig, run_dir: Path) -> str | None:
+    ckpt = cfg.get("ckpt_path")
+    if not ckpt:
+        return None
+    path = run_dir / "checkpoints" / "last.ckpt" if str(ckpt) == "last" else Path(str(ckpt))
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"ckpt_path={ckpt}: no checkpoint at {path} (to resume a run, pass hydra.run.dir=<its folder> ckpt_path=last)"
+        )
+    return str(path)
+
+
+def build_module(cfg: DictConfig, dm):
+    """The LightningModule for ``cfg.model`` with body-frame scales measured on ``dm``'s training split."""
+    from hriml.models.pose_forecaster import PoseForecaster
+    from hriml.training.forecast_module import ForecastModule
+
+    probe = PoseForecaster(torch.nn.Identity(), dm.layout, cfg.model.canonicalize)
+    scale = dm.axis_scale(lambda past: probe.to_body(past))
+    return ForecastModule(
+        net=OmegaConf.to_container(cfg.model.net, resolve=True),
+        layout=dm.layout, t_in=dm.t_in, t_out=dm.t_out, fps=dm.fps,
+        canonicalize=cfg.model.canonicalize, scale=tuple(float(s) for s in scale),
+        lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay, nll_weight=cfg.model.get("nll_weight", 1.0),
+        name=cfg.model.name,
+    )
+
+
+def train(cfg: DictConfig) -> dict:
+    """Train, pick the best checkpoint on validation, evaluate it on the test split; return its metrics."""
+    import lightning as L
+    from hydra.utils import instantiate
+    from lightning.pytorch.loggers import MLFlowLogger
+
+    from hriml.training.checkpoint import load_forecast_module
+    from hriml.training.evaluation import atomic_write_text, evaluate_forecaster, plot_results, write_results
+    from hriml.training.tracking import ensure_experiment, resolve_tracking_uri
+
+    run_dir = run_dir_of(cfg)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    resume = _resume_path(cfg, run_dir)
+    L.seed_everything(int(cfg.seed), workers=True)
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
+
+    t0 = time.perf_counter()
+    dm = instantiate(cfg.data, _convert_="all")
+    dm.setup("fit")
+    module = build_module(cfg, dm)
+    log.info("data: %d train / %d val windows (%d+%d frames at %g FPS, layout %s) in %.1fs",
+             len(dm.dataset("train")), len(dm.dataset("val")), dm.t_in, dm.t_out, dm.fps, dm.layout,
+             time.perf_counter() - t0)
+    from hriml.models.seq2seq import count_parameters
+
+    n_params = count_parameters(module.forecaster.net)
+    log.info("model %s: %d parameters", cfg.model.name, n_params)
+
+    loggers, mlf = [], None
+    if cfg.logger.get("enabled"):
+        uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
+        ensure_experiment(uri, cfg.logger.experiment_name, art)
+        mlf = MLFlowLogger(experiment_name=cfg.logger.experiment_name, tracking_uri=uri, run_name=cfg.logger.run_name,
+                           artifact_location=art, log_model=False)
+        loggers.append(mlf)
+        log.info("MLflow: %s (experiment %s)", uri, cfg.logger.experiment_name)
+    callbacks = [instantiate(c) for c in cfg.callbacks.values()]
+    for c in callbacks:
+        if hasattr(c, "dirpath") and hasattr(c, "save_last"):
+            c.dirpath = str(run_dir / "checkpoints")
+    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks, default_root_dir=str(run_dir))
+    if mlf is not None:
+        flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items() if k != "hydra"}
+        mlf.log_hyperparams({**flat, "n_params": n_params})
+    t_fit = time.perf_counter()
+    trainer.fit(module, datamodule=dm, ckpt_path=resume, weights_only=True)
+    fit_s = time.perf_counter() - t_fit
+
+    ckpt_cb = next(c for c in callbacks if hasattr(c, "best_model_path"))
+    best = ckpt_cb.best_model_path or str(run_dir / "checkpoints" / "last.ckpt")
+    best_module = load_forecast_module(best)
+    split = cfg.evaluate.split
+    result = evaluate_forecaster(best_module.forecaster, dm.dataset(split), dm.fps, radius=cfg.evaluate.radius,
+                                 beam_width=cfg.model.net.get("beam_width"))
+    extra = {"model": cfg.model.name, "seed": int(cfg.seed), "n_params": n_params,
+             "hidden_size": int(cfg.model.net.hidden_size), "fit_seconds": fit_s, "steps": int(trainer.global_step),
+             "best_checkpoint": str(best), "split": split, "layout": dm.layout, "t_in": dm.t_in, "t_out": dm.t_out}
+    metrics = write_results(result, run_dir, dm.fps, extra, title=f"{cfg.model.name} (seed {cfg.seed}) on the {split} split")
+    figures = plot_results(result, run_dir / "figures", dm.layout, dm.fps) if cfg.evaluate.figures else []
+    log.info("trained %d steps in %.0fs; %s split:\n%s", trainer.global_step, fit_s, split,
+             (run_dir / "summary.md").read_text().split("\n\n", 1)[-1])
+    if mlf is not None:
+        client, rid = mlf.experiment, mlf.run_id
+        for k, v in metrics.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                client.log_metric(rid, f"test/{k}", float(v))
+        for p in ["config.yaml", "metrics.json", "metrics.csv", "summary.md", "summary.csv"]:
+            client.log_artifact(rid, str(run_dir / p))
+        for p in figures:
+            client.log_artifact(rid, str(p), "figures")
+        for p in sorted((run_dir / "checkpoints").glob("*.ckpt")):
+            client.log_artifact(rid, str(p), "checkpoints")
+        metrics["mlflow_run_id"] = rid
+        atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+    return metrics
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+@hydra.main(config_path="../conf", config_name="train", version_base="1.3")
+@user_errors("hriml-train")
+def main(cfg: DictConfig) -> float:
+    metrics = train(cfg)
+    return float(metrics.get("model/mpjpe_mm_1000", float("nan")))
+
+
+if __name__ == "__main__":
+    main()

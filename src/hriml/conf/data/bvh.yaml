@@ -1,0 +1,17 @@
+# A user's BVH files: hriml-evaluate ckpt=... data=bvh data.paths=[a.bvh,folder/] data.joint_map=cmu
+_target_: hriml.data.datamodule.ForecastDataModule
+source: bvh
+paths: ???
+joint_map: auto        # cmu (raw CMU), cc_base (CC_Base rig), pymo, inhard (Perception Neuron), auto
+scale: null            # metres per BVH unit (null: the joint map's default)
+fps: 15
+past_s: 2.0
+future_s: 1.0
+layout: INHARD17
+batch_size: 8
+eval_batch_size: 256
+train_stride: 1
+eval_stride: 5
+num_workers: 0
+val_files: null        # to train on BVH files: the file stems held out for validation / test
+test_files: null

@@ -1,0 +1,20 @@
+# hriml-evaluate ckpt=<path>: a trained forecaster and the zero/constant-velocity baselines on a data set.
+# The checkpoint fixes the frame rate, window lengths and joint layout; the data group says where poses come from.
+defaults:
+  - _self_
+  - data: synthetic
+
+ckpt: ???              # a checkpoint written by hriml-train (e.g. outputs/train/<run>/checkpoints/best.ckpt)
+split: test            # synthetic: train / val / test; bvh and csv files are all test data
+beam_width: null       # beam search width for mixture models (null: the model config's beam_width)
+radius: 0.10           # accuracy = share of predicted joints within this many metres
+threads: null
+out_dir: null          # null: the Hydra run folder
+figures: true
+title: null
+
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,14 @@
+# Table 1 row: Seq2Seq (2 layers, no modification); paper: 7200 GRUs
+name: seq2seq_base
+net:
+  _target_: hriml.models.seq2seq.Seq2SeqForecaster
+  hidden_size: 360
+  num_layers: 2
+  residual: false
+  bidirectional: false
+  attention: false
+  time2vec: 0          # Time2Vec embedding size k (Eq. 11); 0 = off
+  dropout: 0.1          # on the decoder's fully connected layers (seed §III)
+  output: point
+canonicalize: translate_yaw   # body frame from the last observed pose: none | translate | translate_yaw
+nll_weight: 1.0               # mixture NLL weight (gmm output only)

@@ -1,0 +1,16 @@
+# Table 1 row: Time2Vec 64 + AM + RC + Bi-RNN + Seq2Seq + beam search (mixture output, width 4); excluded from the paper's table
+name: seq2seq_beam
+net:
+  _target_: hriml.models.seq2seq.Seq2SeqForecaster
+  hidden_size: 40
+  num_layers: 1
+  residual: true
+  bidirectional: true
+  attention: true
+  time2vec: 64          # Time2Vec embedding size k (Eq. 11); 0 = off
+  dropout: 0.1          # on the decoder's fully connected layers (seed §III)
+  output: gmm
+  n_mixtures: 5
+  beam_width: 4
+canonicalize: translate_yaw   # body frame from the last observed pose: none | translate | translate_yaw
+nll_weight: 1.0               # mixture NLL weight (gmm output only)

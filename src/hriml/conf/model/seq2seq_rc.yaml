@@ -1,0 +1,14 @@
+# Table 1 row: RC + Seq2Seq (residual connection); paper: 2600 GRUs
+name: seq2seq_rc
+net:
+  _target_: hriml.models.seq2seq.Seq2SeqForecaster
+  hidden_size: 130
+  num_layers: 1
+  residual: true
+  bidirectional: false
+  attention: false
+  time2vec: 0          # Time2Vec embedding size k (Eq. 11); 0 = off
+  dropout: 0.1          # on the decoder's fully connected layers (seed §III)
+  output: point
+canonicalize: translate_yaw   # body frame from the last observed pose: none | translate | translate_yaw
+nll_weight: 1.0               # mixture NLL weight (gmm output only)

@@ -1,0 +1,14 @@
+# Table 1 row: Time2Vec 128 + AM + RC + Bi-RNN + Seq2Seq; paper: 1000 GRUs
+name: seq2seq_t2v128
+net:
+  _target_: hriml.models.seq2seq.Seq2SeqForecaster
+  hidden_size: 50
+  num_layers: 1
+  residual: true
+  bidirectional: true
+  attention: true
+  time2vec: 128          # Time2Vec embedding size k (Eq. 11); 0 = off
+  dropout: 0.1          # on the decoder's fully connected layers (seed §III)
+  output: point
+canonicalize: translate_yaw   # body frame from the last observed pose: none | translate | translate_yaw
+nll_weight: 1.0               # mixture NLL weight (gmm output only)

@@ -1,0 +1,30 @@
+# hriml-train: the seed's pose forecaster (Time2Vec 64 + attention + residual + Bi-GRU) on synthetic data.
+# Groups: data, model, trainer, callbacks, logger, experiment (paper-table presets), hydra/launcher.
+defaults:
+  - _self_
+  - data: synthetic
+  - model: seq2seq_t2v64
+  - trainer: default
+  - callbacks: default
+  - logger: mlflow
+  - experiment: null
+
+seed: 0
+threads: null          # torch intra-op threads (null: torch's default); sweeps set 1 per job
+ckpt_path: null        # resume: a checkpoint file, or "last" for <run dir>/checkpoints/last.ckpt
+optim:
+  lr: 0.005            # seed §III: Adam, learning rate 0.005
+  weight_decay: 0.0
+evaluate:
+  split: test          # after training, the best checkpoint is evaluated on this split
+  radius: 0.10         # accuracy = share of predicted joints within this many metres
+  figures: true
+
+hydra:
+  run:
+    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}_${model.name}_s${seed}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${model.name}_s${seed}
+  job:
+    chdir: false

@@ -1,0 +1,1 @@
+"""Data: synthetic generators, file loaders, windowing and DataModules."""

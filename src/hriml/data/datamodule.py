@@ -1,0 +1,189 @@
+"""LightningDataModule for pose forecasting: sources -> resampling -> layout -> windows -> loaders.
+
+Sources:
+- ``synthetic`` (the embedded default): the INHARD-like generator of ``hriml.data.synthetic``, split by subject.
+- ``bvh``: a user's BVH files (``paths``) read with a joint map (``cmu``, ``cc_base``, ``pymo``, ``inhard``, ``auto``).
+- ``csv``: a user's CSV files of timestamped joint columns (``<joint>_x, <joint>_y, <joint>_z``).
+- ``inhard``: a downloaded copy of INHARD (``root``): its BVH files, Perception Neuron joint map, split by
+  participant (``P01``... in the file names).
+For ``bvh`` and ``csv`` every file is a test sequence (evaluation); to train on them, set ``val_files`` and
+``test_files`` to the names (stems) held out.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Sequence
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from hriml.data.sequence import MotionSequence, resample
+from hriml.data.windows import WindowDataset, frames_for
+
+__all__ = ["ForecastDataModule", "load_sources"]
+
+
+def _expand(paths: Sequence[str] | str, suffixes: tuple[str, ...]) -> list[Path]:
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    out: list[Path] = []
+    for p in paths:
+        p = Path(str(p)).expanduser()
+        if p.is_dir():
+            found = sorted(f for f in p.rglob("*") if f.suffix.lower() in suffixes)
+            if not found:
+                raise FileNotFoundError(f"data.paths: folder {p} holds no {'/'.join(suffixes)} file")
+            out += found
+        elif p.exists():
+            out.append(p)
+        else:
+            raise FileNotFoundError(f"data.paths: {p} does not exist")
+    if not out:
+        raise ValueError("data.paths is empty: give one or more files or folders")
+    return out
+
+
+def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
+    """Load ``train``/``val``/``test`` sequences at the model's rate and layout from a data config dict."""
+    source, fps, layout = cfg["source"], float(cfg["fps"]), cfg["layout"]
+    if source == "synthetic":
+        from hriml.data.synthetic import generate_dataset, split_by_subject
+
+        syn = cfg.get("synthetic", {}) or {}
+        seqs = generate_dataset(
+            n_subjects=int(syn.get("n_subjects", 16)),
+            sequences_per_subject=int(syn.get("sequences_per_subject", 6)),
+            duration_s=float(syn.get("duration_s", 40.0)),
+            fps=float(syn.get("generate_fps", 120.0)),
+            seed=int(syn.get("seed", 0)),
+        )
+        splits = split_by_subject(
+            seqs, val_subjects=tuple(syn.get("val_subjects", ("S13", "S14"))),
+            test_subjects=tuple(syn.get("test_subjects", ("S15", "S16"))),
+        )
+    elif source in ("bvh", "inhard"):
+        from hriml.data.bvh import load_bvh
+
+        if source == "inhard":
+            root = cfg.get("root")
+            if not root or not Path(str(root)).is_dir():
+                raise FileNotFoundError(
+                    f"data.root={root!r}: point it at a downloaded copy of INHARD (see data/README.md)"
+                )
+            files = _expand([root], (".bvh",))
+        else:
+            files = _expand(cfg.get("paths") or [], (".bvh",))
+        seqs = [load_bvh(f, joint_map=cfg.get("joint_map", "auto"), layout=layout, scale=cfg.get("scale")) for f in files]
+        for s, f in zip(seqs, files):
+            m = re.search(r"P(\d+)", f.stem)
+            s.subject = s.subject or (f"P{int(m.group(1)):02d}" if m and source == "inhard" else f.stem)
+        splits = _split_files(seqs, files, cfg)
+    elif source == "csv":
+        from hriml.data.csv_loader import load_csv
+
+        files = _expand(cfg.get("paths") or [], (".csv",))
+        seqs = [load_csv(f, layout=layout, time_column=cfg.get("time_column", "timestamp")) for f in files]
+        for s, f in zip(seqs, files):
+            s.subject = s.subject or f.stem
+        splits = _split_files(seqs, files, cfg)
+    else:
+        raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv or inhard")
+    return {k: [resample(s, fps).to_layout(layout) for s in v] for k, v in splits.items()}
+
+
+def _split_files(seqs, files, cfg) -> dict[str, list[MotionSequence]]:
+    """Split by subject (``val_subjects``/``test_subjects``) or by file stem; default: everything is test."""
+    val, test = set(cfg.get("val_files") or []), set(cfg.get("test_files") or [])
+    val |= set(cfg.get("val_subjects") or [])
+    test |= set(cfg.get("test_subjects") or [])
+    if not val and not test:
+        return {"train": [], "val": [], "test": list(seqs)}
+    out: dict[str, list] = {"train": [], "val": [], "test": []}
+    for s, f in zip(seqs, files):
+        key = "test" if (f.stem in test or s.subject in test) else "val" if (f.stem in val or s.subject in val) else "train"
+        out[key].append(s)
+    return out
+
+
+class ForecastDataModule(L.LightningDataModule):
+    """Windows of ``past_s`` seconds in and ``future_s`` seconds out at ``fps`` (seed: 2 s, 1 s, 15 FPS)."""
+
+    def __init__(
+        self,
+        source: str = "synthetic",
+        fps: float = 15.0,
+        past_s: float = 2.0,
+        future_s: float = 1.0,
+        layout: str = "INHARD17",
+        batch_size: int = 8,
+        eval_batch_size: int = 256,
+        train_stride: int = 1,
+        eval_stride: int = 5,
+        num_workers: int = 0,
+        synthetic: dict | None = None,
+        paths: Sequence[str] | None = None,
+        root: str | None = None,
+        joint_map: str = "auto",
+        scale: float | None = None,
+        time_column: str = "timestamp",
+        val_files: Sequence[str] | None = None,
+        test_files: Sequence[str] | None = None,
+        val_subjects: Sequence[str] | None = None,
+        test_subjects: Sequence[str] | None = None,
+    ):
+        super().__init__()
+        self.cfg = dict(
+            source=source, fps=fps, layout=layout, synthetic=dict(synthetic or {}), paths=list(paths or []),
+            root=root, joint_map=joint_map, scale=scale, time_column=time_column, val_files=val_files,
+            test_files=test_files, val_subjects=val_subjects, test_subjects=test_subjects,
+        )
+        self.fps, self.layout = float(fps), layout
+        self.t_in, self.t_out = frames_for(past_s, fps), frames_for(future_s, fps)
+        self.batch_size, self.eval_batch_size = int(batch_size), int(eval_batch_size)
+        self.train_stride, self.eval_stride, self.num_workers = int(train_stride), int(eval_stride), int(num_workers)
+        self.splits: dict[str, list[MotionSequence]] | None = None
+        self.datasets: dict[str, WindowDataset] = {}
+
+    def prepare_splits(self) -> dict[str, list[MotionSequence]]:
+        if self.splits is None:
+            self.splits = load_sources(self.cfg)
+        return self.splits
+
+    def dataset(self, split: str) -> WindowDataset:
+        if split not in self.datasets:
+            seqs = self.prepare_splits()[split]
+            if not seqs:
+                raise ValueError(f"data: the {split} split of source {self.cfg['source']!r} is empty")
+            stride = self.train_stride if split == "train" else self.eval_stride
+            self.datasets[split] = WindowDataset(seqs, self.t_in, self.t_out, stride=stride, name=f"{split} split")
+        return self.datasets[split]
+
+    def setup(self, stage: str | None = None) -> None:
+        self.prepare_splits()
+
+    def axis_scale(self, canonicalize, max_windows: int = 4096, seed: int = 0) -> np.ndarray:
+        """Per-axis standard deviation of training windows in the forecaster's body frame."""
+        ds = self.dataset("train")
+        rng = np.random.default_rng(seed)
+        idx = rng.choice(len(ds), size=min(max_windows, len(ds)), replace=False)
+        past = torch.stack([ds[int(i)][0] for i in idx])
+        x, _, _ = canonicalize(past)
+        return x.reshape(-1, 3).std(dim=0).clamp_min(1e-3).numpy()
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        bs = self.batch_size if split == "train" else self.eval_batch_size
+        return DataLoader(self.dataset(split), batch_size=bs, shuffle=shuffle, num_workers=self.num_workers,
+                          drop_last=shuffle, persistent_workers=self.num_workers > 0)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", False)

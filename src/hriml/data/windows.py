@@ -1,0 +1,73 @@
+"""Sliding windows over pose sequences: ``T_in`` past frames -> ``T_out`` future frames at the model's rate."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from hriml.data.sequence import MotionSequence
+
+__all__ = ["frames_for", "WindowDataset"]
+
+
+def frames_for(seconds: float, fps: float) -> int:
+    """Number of frames covering ``seconds`` at ``fps`` (2 s at 15 FPS -> 30)."""
+    n = int(round(seconds * fps))
+    if n < 1:
+        raise ValueError(f"{seconds} s at {fps} FPS is less than one frame")
+    return n
+
+
+class WindowDataset(Dataset):
+    """All windows of ``t_in + t_out`` consecutive complete frames, every ``stride`` frames.
+
+    Items are ``(past, future)`` float32 tensors shaped ``(t_in, J, 3)`` and ``(t_out, J, 3)``. Windows that
+    contain a missing (NaN) joint are skipped and counted in ``n_skipped``: the forecaster cannot take NaN.
+    """
+
+    def __init__(self, seqs: Sequence[MotionSequence], t_in: int, t_out: int, stride: int = 1, name: str = "data"):
+        if not seqs:
+            raise ValueError(f"{name}: no sequences to window")
+        fps = {s.fps for s in seqs}
+        layouts = {s.layout for s in seqs}
+        if len(fps) != 1 or len(layouts) != 1:
+            raise ValueError(f"{name}: sequences must share one frame rate and layout, got {fps} and {layouts}")
+        self.fps, self.layout = fps.pop(), layouts.pop()
+        self.t_in, self.t_out, self.name = int(t_in), int(t_out), name
+        span = self.t_in + self.t_out
+        self._data = [torch.from_numpy(np.ascontiguousarray(s.poses)) for s in seqs]
+        index, skipped = [], 0
+        for k, s in enumerate(seqs):
+            if len(s) < span:
+                continue
+            ok = np.isfinite(s.poses).all(axis=(1, 2))
+            # a window is valid when all of its frames are complete: count bad frames with a cumulative sum
+            bad = np.concatenate([[0], np.cumsum(~ok)])
+            for start in range(0, len(s) - span + 1, stride):
+                if bad[start + span] - bad[start] == 0:
+                    index.append((k, start))
+                else:
+                    skipped += 1
+        if not index:
+            longest = max(len(s) for s in seqs)
+            raise ValueError(
+                f"{name}: no complete window of {self.t_in}+{self.t_out} frames at {self.fps:g} FPS "
+                f"(longest sequence has {longest} frames, {skipped} windows had missing joints)"
+            )
+        self._index = np.asarray(index, dtype=np.int64)
+        self.n_skipped = skipped
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
+        k, start = self._index[i]
+        w = self._data[k][start : start + self.t_in + self.t_out]
+        return w[: self.t_in], w[self.t_in :]
+
+    def sequence_of(self, i: int) -> int:
+        """Index of the sequence window ``i`` comes from."""
+        return int(self._index[i, 0])

@@ -1,0 +1,191 @@
+"""Evaluate a forecaster and the baselines on windows: per-horizon tables and figures.
+
+One function, :func:`evaluate_forecaster`, is used by ``hriml-train`` (test split after training),
+``hriml-evaluate`` (any checkpoint on any data) and the Table 1 aggregation, so their numbers agree.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+import torch
+
+from hriml.data.windows import WindowDataset
+from hriml.skeleton import get_layout
+from hriml.training.metrics import BASELINES, HORIZONS_MS, accuracy_per_step, horizon_frame, mpjpe_per_step
+
+__all__ = ["evaluate_forecaster", "summary_table", "atomic_write_text", "write_results", "plot_results"]
+
+ACCURACY_DEFINITION = (
+    "accuracy = share of predicted joints within {radius_cm:g} cm (Euclidean) of the true joint, "
+    "over all test windows and joints, at that horizon"
+)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _predict(fn: Callable[[torch.Tensor], torch.Tensor], ds: WindowDataset, batch_size: int):
+    preds, targets, pasts = [], [], []
+    loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=False)
+    with torch.no_grad():
+        for past, future in loader:
+            preds.append(fn(past))
+            targets.append(future)
+            pasts.append(past)
+    return torch.cat(preds), torch.cat(targets), torch.cat(pasts)
+
+
+def evaluate_forecaster(
+    forecaster: torch.nn.Module,
+    ds: WindowDataset,
+    fps: float,
+    radius: float = 0.10,
+    beam_width: int | None = None,
+    batch_size: int = 256,
+    baselines: bool = True,
+) -> dict:
+    """Per-step MPJPE and accuracy of ``forecaster`` (and the baselines) on every window of ``ds``.
+
+    Returns ``{"per_step": DataFrame(method, step, time_ms, mpjpe_mm, acc_pct), "examples": {...}}``;
+    ``examples`` holds the past, true and predicted poses of every window for the figures.
+    """
+    forecaster.eval()
+    t_out = ds.t_out
+    methods: dict[str, Callable] = {}
+    net = getattr(forecaster, "net", None)
+    if beam_width and beam_width > 1 and getattr(net, "output", "point") == "gmm":
+        methods["model"] = lambda p: forecaster.beam_search(p, beam_width=beam_width, top_k=1)[0][:, 0]
+    else:
+        methods["model"] = forecaster
+    if baselines:
+        for name, f in BASELINES.items():
+            methods[name] = (lambda f: lambda p: f(p, t_out))(f)
+    rows, examples = [], {}
+    for name, fn in methods.items():
+        pred, target, past = _predict(fn, ds, batch_size)
+        mp = mpjpe_per_step(pred, target).numpy()
+        acc = accuracy_per_step(pred, target, radius).numpy()
+        for k in range(t_out):
+            rows.append(dict(method=name, step=k + 1, time_ms=1000.0 * (k + 1) / fps, mpjpe_mm=mp[k] * 1000.0,
+                             acc_pct=acc[k] * 100.0))
+        examples[name] = pred.numpy()
+        examples["target"], examples["past"] = target.numpy(), past.numpy()
+    return {"per_step": pd.DataFrame(rows), "examples": examples, "n_windows": len(ds), "radius": radius}
+
+
+def summary_table(per_step: pd.DataFrame, fps: float, horizons_ms=HORIZONS_MS) -> pd.DataFrame:
+    """One row per method: MPJPE (mm) and accuracy (%) at each horizon (frame ``round(ms * fps / 1000)``)."""
+    out = []
+    for method, g in per_step.groupby("method", sort=False):
+        g = g.set_index("step")
+        row = {"method": method}
+        for ms in horizons_ms:
+            k = horizon_frame(ms, fps)
+            if k in g.index:
+                row[f"mpjpe_mm_{ms}"] = float(g.loc[k, "mpjpe_mm"])
+        for ms in horizons_ms:
+            k = horizon_frame(ms, fps)
+            if k in g.index:
+                row[f"acc_pct_{ms}"] = float(g.loc[k, "acc_pct"])
+        row["mpjpe_mm_mean"] = float(g["mpjpe_mm"].mean())
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def horizon_note(fps: float, horizons_ms=HORIZONS_MS) -> str:
+    parts = [f"{ms} ms -> future frame {horizon_frame(ms, fps)} ({1000 * horizon_frame(ms, fps) / fps:.0f} ms)"
+             for ms in horizons_ms]
+    return f"Horizons at {fps:g} FPS: " + "; ".join(parts) + "."
+
+
+def write_results(result: dict, out_dir: str | Path, fps: float, extra: dict | None = None, title: str = "") -> dict:
+    """Write ``metrics.csv`` (per step), ``summary.csv``/``summary.md`` and ``metrics.json`` into ``out_dir``."""
+    out_dir = Path(out_dir)
+    per_step = result["per_step"]
+    summary = summary_table(per_step, fps)
+    atomic_write_text(out_dir / "metrics.csv", per_step.to_csv(index=False))
+    atomic_write_text(out_dir / "summary.csv", summary.to_csv(index=False))
+    md = [f"# {title or 'Forecast evaluation'}", "", f"{result['n_windows']} windows.", horizon_note(fps),
+          ACCURACY_DEFINITION.format(radius_cm=result["radius"] * 100) + ".", "",
+          summary.to_markdown(index=False, floatfmt=".1f"), ""]
+    atomic_write_text(out_dir / "summary.md", "\n".join(md))
+    metrics = {"n_windows": result["n_windows"], "fps": fps, "radius_m": result["radius"], **(extra or {})}
+    for _, row in summary.iterrows():
+        for k, v in row.items():
+            if k != "method":
+                metrics[f"{row['method']}/{k}"] = v
+    atomic_write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+    return metrics
+
+
+def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joint: str = "r_wrist") -> list[Path]:
+    """Figures: true vs predicted wrist trajectories on a few test windows, and error vs horizon."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ex, per_step = result["examples"], result["per_step"]
+    j = get_layout(layout).index(joint)
+    past, target = ex["past"], ex["target"]
+    # the windows where the wrist moves most over the future second: the interesting ones
+    travel = np.linalg.norm(target[:, -1, j] - past[:, -1, j], axis=-1)
+    picks = np.argsort(travel)[::-1][: 3]
+    t_in, t_out = past.shape[1], target.shape[1]
+    tp = (np.arange(t_in) - t_in + 1) / fps
+    tf = np.arange(1, t_out + 1) / fps
+    fig, axes = plt.subplots(len(picks), 3, figsize=(12, 3 * len(picks)), squeeze=False)
+    styles = {"model": ("C0", "-"), "zero_velocity": ("C7", ":"), "constant_velocity": ("C2", "--")}
+    for r, w in enumerate(picks):
+        for c, axis in enumerate("xyz"):
+            ax = axes[r, c]
+            ax.plot(tp, past[w, :, j, c], "k-", lw=1.5, label="observed")
+            ax.plot(tf, target[w, :, j, c], "k--", lw=1.5, label="true future")
+            for name, (col, ls) in styles.items():
+                if name in ex:
+                    ax.plot(tf, ex[name][w, :, j, c], color=col, ls=ls, label=name)
+            ax.axvline(0, color="0.8", lw=0.8)
+            ax.set_title(f"window {w}: {joint} {axis}")
+            ax.set_xlabel("time (s)")
+            ax.set_ylabel("m")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    p1 = out_dir / "wrist_trajectories.png"
+    fig.savefig(p1, dpi=90)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, g in per_step.groupby("method", sort=False):
+        col, ls = styles.get(name, (None, "-"))
+        ax.plot(g["time_ms"], g["mpjpe_mm"], marker="o", ms=3, color=col, ls=ls, label=name)
+    for ms in HORIZONS_MS:
+        ax.axvline(1000 * horizon_frame(ms, fps) / fps, color="0.85", lw=0.8)
+    ax.set_xlabel("horizon (ms)")
+    ax.set_ylabel("MPJPE (mm)")
+    ax.set_title(f"error vs horizon ({result['n_windows']} windows)")
+    ax.legend()
+    fig.tight_layout()
+    p2 = out_dir / "error_vs_horizon.png"
+    fig.savefig(p2, dpi=90)
+    plt.close(fig)
+    return [p1, p2]

@@ -1,0 +1,99 @@
+"""LightningModule for the Seq2Seq pose forecaster (the seed's recipe: Adam, lr 0.005, MSE)."""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+from hydra.utils import instantiate
+
+from hriml.models.pose_forecaster import PoseForecaster
+from hriml.models.seq2seq import gmm_nll
+from hriml.skeleton import get_layout
+from hriml.training.metrics import HORIZONS_MS, horizon_frame
+
+__all__ = ["ForecastModule", "MODEL_KIND"]
+
+MODEL_KIND = "hriml.pose_forecaster/1"
+
+
+class ForecastModule(L.LightningModule):
+    """Trains a :class:`PoseForecaster` around the network described by ``net`` (a Hydra ``_target_`` dict).
+
+    The loss is the MSE between predicted and true future poses in the scaled body frame (seed: MSE). A
+    mixture-output network (``output: gmm``, for beam search) adds ``nll_weight`` times the mixture NLL.
+    Validation logs MPJPE in mm at the seed's horizons (``val/mpjpe_mm_1000`` selects the best checkpoint).
+    """
+
+    def __init__(
+        self,
+        net: dict,
+        layout: str,
+        t_in: int,
+        t_out: int,
+        fps: float,
+        canonicalize: str = "translate_yaw",
+        scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
+        lr: float = 0.005,
+        weight_decay: float = 0.0,
+        nll_weight: float = 1.0,
+        name: str = "",
+        kind: str = MODEL_KIND,
+    ):
+        super().__init__()
+        self.save_hyperparameters()
+        n_features = get_layout(layout).n_joints * 3
+        network = instantiate(net, n_features=n_features, t_out=t_out, _convert_="all")
+        self.forecaster = PoseForecaster(network, layout, canonicalize, [float(s) for s in scale])
+        self._val = None
+
+    @property
+    def gmm(self) -> bool:
+        return getattr(self.forecaster.net, "output", "point") == "gmm"
+
+    def forward(self, past: torch.Tensor) -> torch.Tensor:
+        return self.forecaster(past)
+
+    def _loss(self, past: torch.Tensor, future: torch.Tensor) -> torch.Tensor:
+        fc = self.forecaster
+        x, origin, rot = fc.to_body(past)
+        y = torch.einsum("btjk,bik->btji", future - origin[:, None, None, :], rot) / fc.scale
+        b, t, j, _ = x.shape
+        x, y = x.reshape(b, t, j * 3), y.reshape(b, -1, j * 3)
+        if self.gmm:
+            pred, dist = fc.net.forward_with_dist(x)
+            mse = torch.mean((pred - y) ** 2)
+            nll = gmm_nll(y, dist["logits"], dist["means"], dist["log_scales"])
+            self.log("train/nll", nll, prog_bar=False)
+            return mse + self.hparams.nll_weight * nll
+        return torch.mean((fc.net(x) - y) ** 2)
+
+    def training_step(self, batch, batch_idx):
+        loss = self._loss(*batch)
+        self.log("train/loss", loss, prog_bar=True)
+        return loss
+
+    def on_validation_epoch_start(self) -> None:
+        self._val = {"err": 0.0, "n": 0, "loss": 0.0, "batches": 0}
+
+    def validation_step(self, batch, batch_idx):
+        past, future = batch
+        pred = self.forecaster(past)
+        err = torch.linalg.vector_norm(pred - future, dim=-1).mean(dim=(0, 2))  # per future frame
+        self._val["err"] = self._val["err"] + err * past.shape[0]
+        self._val["n"] += past.shape[0]
+        self._val["loss"] += float(self._loss(past, future))
+        self._val["batches"] += 1
+
+    def on_validation_epoch_end(self) -> None:
+        v = self._val
+        if not v or v["n"] == 0:
+            return
+        per_step = v["err"] / v["n"]
+        for ms in HORIZONS_MS:
+            k = horizon_frame(ms, self.hparams.fps)
+            if k <= len(per_step):
+                self.log(f"val/mpjpe_mm_{ms}", per_step[k - 1] * 1000.0, prog_bar=ms == 1000)
+        self.log("val/loss", v["loss"] / max(v["batches"], 1))
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)

@@ -1,0 +1,92 @@
+"""Forecasting metrics and the two classical baselines.
+
+- MPJPE (mean per-joint position error): mean Euclidean distance between predicted and true joints, per
+  future frame, in metres (tables print millimetres).
+- Accuracy within a radius: the share of predicted joints that lie within ``radius`` (default 10 cm) of the
+  true joint. The seed reports "prediction accuracy" without defining it; hriml uses this definition and
+  prints it next to every table.
+- Horizons: future frame ``k`` (1-based) at ``fps`` lies ``k / fps`` seconds ahead; the seed's horizons of
+  330, 720 and 1000 ms map at 15 FPS to frames 5 (333 ms), 11 (733 ms) and 15 (1000 ms).
+- Baselines: zero-velocity (repeat the last observed pose) and constant-velocity (extrapolate the last
+  observed frame-to-frame velocity).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+__all__ = [
+    "HORIZONS_MS",
+    "horizon_frame",
+    "mpjpe_per_step",
+    "accuracy_per_step",
+    "zero_velocity",
+    "constant_velocity",
+    "BASELINES",
+]
+
+HORIZONS_MS = (330, 720, 1000)
+
+
+def horizon_frame(ms: float, fps: float) -> int:
+    """1-based future frame closest to ``ms`` milliseconds ahead at ``fps`` (330 ms at 15 FPS -> 5)."""
+    k = int(round(ms / 1000.0 * fps))
+    if k < 1:
+        raise ValueError(f"horizon {ms} ms is shorter than one frame at {fps} FPS")
+    return k
+
+
+def _dist(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    if pred.shape != target.shape:
+        raise ValueError(f"prediction shape {tuple(pred.shape)} differs from target shape {tuple(target.shape)}")
+    return torch.linalg.vector_norm(pred - target, dim=-1)  # (..., T, J)
+
+
+def mpjpe_per_step(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """MPJPE per future frame ``(T,)`` in metres for poses ``(B, T, J, 3)``; NaN targets are ignored."""
+    d = _dist(pred, target)
+    mask = torch.isfinite(d)
+    d = torch.where(mask, d, torch.zeros_like(d))
+    dims = [i for i in range(d.ndim) if i != d.ndim - 2]
+    return d.sum(dim=dims) / mask.sum(dim=dims).clamp_min(1)
+
+
+def accuracy_per_step(pred: torch.Tensor, target: torch.Tensor, radius: float = 0.10) -> torch.Tensor:
+    """Share of predicted joints within ``radius`` metres of the truth, per future frame ``(T,)``."""
+    d = _dist(pred, target)
+    mask = torch.isfinite(d)
+    hit = (d <= radius) & mask
+    dims = [i for i in range(d.ndim) if i != d.ndim - 2]
+    return hit.sum(dim=dims).float() / mask.sum(dim=dims).clamp_min(1)
+
+
+def zero_velocity(past: torch.Tensor, t_out: int) -> torch.Tensor:
+    """Repeat the last observed pose ``t_out`` times: ``(B, T_in, J, 3) -> (B, t_out, J, 3)``."""
+    return past[:, -1:].expand(-1, t_out, -1, -1).clone()
+
+
+def constant_velocity(past: torch.Tensor, t_out: int) -> torch.Tensor:
+    """Extrapolate the last frame-to-frame velocity: ``x_{T+k} = x_T + k (x_T - x_{T-1})``."""
+    if past.shape[1] < 2:
+        raise ValueError("constant_velocity needs at least 2 past frames")
+    v = past[:, -1] - past[:, -2]
+    k = torch.arange(1, t_out + 1, dtype=past.dtype, device=past.device).view(1, -1, 1, 1)
+    return past[:, -1:] + k * v[:, None]
+
+
+BASELINES = {"zero_velocity": zero_velocity, "constant_velocity": constant_velocity}
+
+
+def summarize(per_step: dict[str, np.ndarray], fps: float, horizons_ms=HORIZONS_MS) -> dict[str, float]:
+    """Flatten per-step curves into ``{"mpjpe_mm_330": ..., "acc_pct": ...}`` at the given horizons."""
+    out = {}
+    mp, acc = np.asarray(per_step["mpjpe"]), np.asarray(per_step["accuracy"])
+    for ms in horizons_ms:
+        k = horizon_frame(ms, fps)
+        if k <= len(mp):
+            out[f"mpjpe_mm_{ms}"] = float(mp[k - 1] * 1000.0)
+            out[f"acc_pct_{ms}"] = float(acc[k - 1] * 100.0)
+    out["mpjpe_mm_mean"] = float(mp.mean() * 1000.0)
+    out["acc_pct"] = float(acc.mean() * 100.0)
+    return out
