@@ -5,7 +5,7 @@
 #   hriml-table1 multirun/<sweep folder>                  # -> experiments/table1/results.{csv,md}
 # Hidden sizes keep the ratios of the paper's "Number of GRUs" column, scaled by 1/20 (see model/*.yaml).
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 
 threads: 1
 logger:
@@ -17,8 +17,6 @@ hydra:
     params:
       model: seq2seq_base,seq2seq_rc,seq2seq_rc_bi,seq2seq_am_rc_bi,seq2seq_t2v32,seq2seq_t2v64,seq2seq_t2v128,seq2seq_beam
       seed: 0,1,2
-  launcher:
-    n_jobs: 2
   callbacks:
     mlflow_setup:
       _target_: hriml.training.tracking.MlflowSweepSetup

@@ -1,0 +1,1 @@
+"""Hydra configs shipped with the package (hriml-train --help lists the groups)."""
