@@ -331,6 +331,7 @@ def test_exhaustive_beam_finds_the_best_sequence_and_beats_narrower_beams():
 def test_eval_mode_is_deterministic_and_train_mode_uses_dropout():
     torch.manual_seed(0)
     model = Seq2SeqForecaster(9, 4, hidden_size=16, time2vec=16, dropout=0.5)
+    torch.nn.init.normal_(model.head[-1].weight, std=0.1)  # a fresh residual head starts at zero (no dropout effect)
     past = torch.randn(3, 6, 9)
     model.eval()
     assert torch.equal(model(past), model(past))
@@ -423,3 +424,16 @@ def test_onnx_export_of_one_gmm_decoder_step_for_beam_search(tmp_path):
         expected = step(*args)
     for g, e in zip(got, expected):
         np.testing.assert_allclose(g, e.numpy(), atol=1e-4, rtol=0)
+
+
+def test_fresh_residual_point_model_is_the_zero_velocity_forecaster():
+    torch.manual_seed(0)
+    model = Seq2SeqForecaster(9, 4, hidden_size=16, time2vec=16, input_velocity=True).eval()
+    past = torch.randn(3, 6, 9)
+    assert torch.equal(model(past), past[:, -1:].expand(-1, 4, -1))
+
+
+def test_input_velocity_widens_the_encoder_input():
+    plain = Seq2SeqForecaster(9, 4, hidden_size=16, time2vec=8)
+    vel = Seq2SeqForecaster(9, 4, hidden_size=16, time2vec=8, input_velocity=True)
+    assert plain.encoder.input_size == 9 + 9 and vel.encoder.input_size == 18 + 9

@@ -46,12 +46,13 @@ def build_module(cfg: DictConfig, dm):
     from hriml.training.forecast_module import ForecastModule
 
     probe = PoseForecaster(torch.nn.Identity(), dm.layout, cfg.model.canonicalize)
-    scale = dm.axis_scale(lambda past: probe.to_body(past))
+    scale = dm.axis_scale(lambda past: probe.to_body(past), isotropic=cfg.model.get("scale", "isotropic") == "isotropic")
     return ForecastModule(
         net=OmegaConf.to_container(cfg.model.net, resolve=True),
         layout=dm.layout, t_in=dm.t_in, t_out=dm.t_out, fps=dm.fps,
         canonicalize=cfg.model.canonicalize, scale=tuple(float(s) for s in scale),
         lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay, nll_weight=cfg.model.get("nll_weight", 1.0),
+        scheduler=cfg.optim.scheduler, loss=cfg.model.get("loss", "mse"),
         name=cfg.model.name,
     )
 

@@ -15,6 +15,7 @@ ckpt_path: null        # resume: a checkpoint file, or "last" for <run dir>/chec
 optim:
   lr: 0.005            # seed §III: Adam, learning rate 0.005
   weight_decay: 0.0
+  scheduler: cosine     # cosine decay of lr over trainer.max_steps; none = constant lr
 evaluate:
   split: test          # after training, the best checkpoint is evaluated on this split
   radius: 0.10         # accuracy = share of predicted joints within this many metres

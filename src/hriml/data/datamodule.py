@@ -165,14 +165,17 @@ class ForecastDataModule(L.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         self.prepare_splits()
 
-    def axis_scale(self, canonicalize, max_windows: int = 4096, seed: int = 0) -> np.ndarray:
-        """Per-axis standard deviation of training windows in the forecaster's body frame."""
+    def axis_scale(self, canonicalize, max_windows: int = 4096, seed: int = 0, isotropic: bool = True) -> np.ndarray:
+        """Standard deviation of training windows in the forecaster's body frame: one value for all three axes
+        (``isotropic``, so that the MSE weighs every direction as MPJPE does) or one per axis."""
         ds = self.dataset("train")
         rng = np.random.default_rng(seed)
         idx = rng.choice(len(ds), size=min(max_windows, len(ds)), replace=False)
         past = torch.stack([ds[int(i)][0] for i in idx])
         x, _, _ = canonicalize(past)
-        return x.reshape(-1, 3).std(dim=0).clamp_min(1e-3).numpy()
+        x = x.reshape(-1, 3)
+        std = x.std().expand(3) if isotropic else x.std(dim=0)
+        return std.clamp_min(1e-3).numpy()
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         bs = self.batch_size if split == "train" else self.eval_batch_size

@@ -140,6 +140,7 @@ class Seq2SeqForecaster(nn.Module):
         output: str = "point",
         n_mixtures: int = 5,
         beam_width: int = 1,
+        input_velocity: bool = False,
     ):
         super().__init__()
         if output not in ("point", "gmm"):
@@ -152,12 +153,14 @@ class Seq2SeqForecaster(nn.Module):
         self.n_features, self.t_out, self.hidden_size, self.num_layers = n_features, t_out, hidden_size, num_layers
         self.residual, self.bidirectional, self.use_attention = residual, bidirectional, attention
         self.output, self.n_mixtures, self.beam_width = output, n_mixtures, beam_width
+        self.input_velocity = bool(input_velocity)
         H, Fd = hidden_size, n_features
+        Fx = 2 * Fd if input_velocity else Fd  # encoder sees [x_t; x_t - x_{t-1}] with input_velocity
         enc_dim = 2 * H if bidirectional else H
 
         # (4) Time2Vec on the input poses, Eq. 11
-        self.time2vec = Time2Vec(Fd, time2vec) if time2vec > 0 else None
-        enc_in = Fd + (time2vec + 1 if time2vec > 0 else 0)
+        self.time2vec = Time2Vec(Fx, time2vec) if time2vec > 0 else None
+        enc_in = Fx + (time2vec + 1 if time2vec > 0 else 0)
         # encoder (torch GRU), (3) optionally bidirectional
         self.encoder = nn.GRU(enc_in, H, num_layers, batch_first=True, bidirectional=bidirectional)
         self.bridge = nn.Linear(2 * H, H) if bidirectional else None  # s_0 = tanh(W [h_fwd; h_bwd] + b)
@@ -174,6 +177,9 @@ class Seq2SeqForecaster(nn.Module):
         self.head = nn.Sequential(
             nn.Linear(Fd + H + ctx_dim, H), nn.Tanh(), nn.Dropout(dropout), nn.Linear(H, head_out)
         )
+        if residual and output == "point":  # start as the zero-velocity forecaster: output layer at zero
+            nn.init.zeros_(self.head[-1].weight)
+            nn.init.zeros_(self.head[-1].bias)
 
     # ----------------------------------------------------------------------------------------------
     def _check_past(self, past: Tensor) -> None:
@@ -191,6 +197,9 @@ class Seq2SeqForecaster(nn.Module):
         E = 2H with a bidirectional encoder, else H. keys is None without attention.
         """
         self._check_past(past)
+        if self.input_velocity:  # frame-to-frame differences, 0 for the first frame
+            vel = torch.cat([torch.zeros_like(past[:, :1]), past[:, 1:] - past[:, :-1]], dim=1)
+            past = torch.cat([past, vel], dim=-1)
         x = past if self.time2vec is None else torch.cat([past, self.time2vec(past)], dim=-1)
         enc_states, h_n = self.encoder(x)  # h_n (L * dirs, B, H)
         if self.bridge is not None:  # h_n is ordered (layer, direction)

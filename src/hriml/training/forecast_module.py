@@ -19,8 +19,10 @@ MODEL_KIND = "hriml.pose_forecaster/1"
 class ForecastModule(L.LightningModule):
     """Trains a :class:`PoseForecaster` around the network described by ``net`` (a Hydra ``_target_`` dict).
 
-    The loss is the MSE between predicted and true future poses in the scaled body frame (seed: MSE). A
-    mixture-output network (``output: gmm``, for beam search) adds ``nll_weight`` times the mixture NLL.
+    The loss is the MSE between predicted and true future poses in the scaled body frame (seed: MSE;
+    ``loss="mpjpe"`` trains on the metric instead). A mixture-output network (``output: gmm``, for beam search)
+    adds ``nll_weight`` times the mixture NLL. Adam at the seed's lr, decayed by a cosine schedule over
+    ``max_steps`` unless ``scheduler="none"``.
     Validation logs MPJPE in mm at the seed's horizons (``val/mpjpe_mm_1000`` selects the best checkpoint).
     """
 
@@ -36,10 +38,16 @@ class ForecastModule(L.LightningModule):
         lr: float = 0.005,
         weight_decay: float = 0.0,
         nll_weight: float = 1.0,
+        scheduler: str = "cosine",
+        loss: str = "mse",
         name: str = "",
         kind: str = MODEL_KIND,
     ):
         super().__init__()
+        if scheduler not in ("cosine", "none"):
+            raise ValueError(f"optim.scheduler must be cosine or none, got {scheduler!r}")
+        if loss not in ("mse", "mpjpe"):
+            raise ValueError(f"model.loss must be mse or mpjpe, got {loss!r}")
         self.save_hyperparameters()
         n_features = get_layout(layout).n_joints * 3
         network = instantiate(net, n_features=n_features, t_out=t_out, _convert_="all")
@@ -65,7 +73,10 @@ class ForecastModule(L.LightningModule):
             nll = gmm_nll(y, dist["logits"], dist["means"], dist["log_scales"])
             self.log("train/nll", nll, prog_bar=False)
             return mse + self.hparams.nll_weight * nll
-        return torch.mean((fc.net(x) - y) ** 2)
+        pred = fc.net(x)
+        if self.hparams.loss == "mpjpe":  # mean Euclidean joint error in metres
+            return torch.linalg.vector_norm((pred - y).reshape(b, -1, j, 3) * fc.scale, dim=-1).mean()
+        return torch.mean((pred - y) ** 2)  # seed: MSE
 
     def training_step(self, batch, batch_idx):
         loss = self._loss(*batch)
@@ -96,4 +107,10 @@ class ForecastModule(L.LightningModule):
         self.log("val/loss", v["loss"] / max(v["batches"], 1))
 
     def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        opt = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        steps = getattr(self.trainer, "max_steps", -1) if self._trainer is not None else -1
+        if self.hparams.scheduler == "none" or steps is None or steps <= 0:
+            return opt
+        # cosine decay of the seed's lr over the run: the last of 3000 batch-8 steps are not spent at lr 0.005
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=steps)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}

@@ -10,7 +10,10 @@ net:
   time2vec: 64          # Time2Vec embedding size k (Eq. 11); 0 = off
   dropout: 0.1          # on the decoder's fully connected layers (seed §III)
   output: gmm
+  input_velocity: true  # encoder also sees frame-to-frame differences (hriml addition, all rows alike)
   n_mixtures: 5
   beam_width: 4
 canonicalize: translate_yaw   # body frame from the last observed pose: none | translate | translate_yaw
 nll_weight: 1.0               # mixture NLL weight (gmm output only)
+scale: isotropic              # body-frame coordinates divided by one std (isotropic) or one per axis (per_axis)
+loss: mse                     # seed: MSE; mpjpe = mean Euclidean joint error
