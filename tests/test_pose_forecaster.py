@@ -65,3 +65,20 @@ def test_check_input_names_what_is_wrong():
     bad[0, 3, 2, 1] = float("nan")
     with pytest.raises(ValueError, match="NaN"):
         fc.check_input(bad)
+
+
+def test_predict_takes_numpy_and_refuses_bad_windows():
+    import numpy as np
+
+    torch.manual_seed(0)
+    net = Seq2SeqForecaster(n_features=51, t_out=4, hidden_size=8).eval()
+    fc = PoseForecaster(net, "INHARD17", t_in=10)
+    past = _poses(b=2, t=12).numpy()
+    out = fc.predict(past)
+    assert out.shape == (2, 4, 17, 3)
+    np.testing.assert_allclose(fc.predict(past[0]), out[0], atol=1e-6)  # a single window, last 10 frames used
+    np.testing.assert_allclose(out, fc(torch.from_numpy(past[:, -10:])).detach().numpy(), atol=1e-6)
+    with pytest.raises(ValueError, match="shorter than the model's input of 10"):
+        fc.predict(past[:, :5])
+    with pytest.raises(ValueError, match=r"\(B, T, 17, 3\) for layout INHARD17"):
+        fc.predict(past[:, :, :8])

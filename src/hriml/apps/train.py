@@ -69,6 +69,7 @@ def train(cfg: DictConfig) -> dict:
 
     run_dir = run_dir_of(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
+    logging.getLogger("lightning.pytorch").propagate = False  # Lightning prints its own lines; don't echo them
     atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     resume = _resume_path(cfg, run_dir)
     L.seed_everything(int(cfg.seed), workers=True)

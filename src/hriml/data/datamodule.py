@@ -159,7 +159,10 @@ class ForecastDataModule(L.LightningDataModule):
             if not seqs:
                 raise ValueError(f"data: the {split} split of source {self.cfg['source']!r} is empty")
             stride = self.train_stride if split == "train" else self.eval_stride
-            self.datasets[split] = WindowDataset(seqs, self.t_in, self.t_out, stride=stride, name=f"{split} split")
+            names = sorted({Path(s.source).name if s.source and s.source != "synthetic" else s.subject for s in seqs})
+            shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+            self.datasets[split] = WindowDataset(seqs, self.t_in, self.t_out, stride=stride,
+                                                 name=f"{split} split of data.source={self.cfg['source']} ({shown})")
         return self.datasets[split]
 
     def setup(self, stage: str | None = None) -> None:

@@ -43,8 +43,10 @@ def canonical_frame(last: torch.Tensor, r_sh: int, l_sh: int, yaw: bool = True) 
 class PoseForecaster(nn.Module):
     """Body-frame normalisation + a sequence network ``(B, T, F) -> (B, t_out, F)`` with ``F = 3 J``."""
 
-    def __init__(self, net: nn.Module, layout: str, canonicalize: str = "translate_yaw", scale=(1.0, 1.0, 1.0)):
+    def __init__(self, net: nn.Module, layout: str, canonicalize: str = "translate_yaw", scale=(1.0, 1.0, 1.0),
+                 t_in: int = 1):
         super().__init__()
+        self.t_in = int(t_in)  # frames the network was trained on; predict() refuses shorter windows
         if canonicalize not in ("none", "translate", "translate_yaw"):
             raise ValueError(f"canonicalize must be none, translate or translate_yaw, got {canonicalize!r}")
         self.net = net
@@ -87,6 +89,25 @@ class PoseForecaster(nn.Module):
             raise ValueError(f"{what}: window of {past.shape[1]} frames is shorter than the model's input of {min_frames}")
         if not torch.isfinite(past).all():
             raise ValueError(f"{what}: contains NaN/inf joints; the forecaster needs complete poses (fill gaps first)")
+
+    @torch.no_grad()
+    def predict(self, past) -> "np.ndarray":
+        """NumPy in, NumPy out: ``(T, J, 3)`` or ``(B, T, J, 3)`` past poses -> future poses of the same rank.
+
+        Checks the layout, the window length (at least the ``t_in`` frames the model was trained on; the
+        last ``t_in`` are used) and that no joint is missing, each with a clear ``ValueError``.
+        """
+        import numpy as np
+
+        arr = np.asarray(past, dtype=np.float32)
+        single = arr.ndim == 3
+        x = torch.from_numpy(arr[None] if single else arr)
+        self.check_input(x, min_frames=self.t_in)
+        was_training = self.training
+        self.eval()
+        y = self(x[:, -self.t_in:]).numpy()
+        self.train(was_training)
+        return y[0] if single else y
 
     def beam_search(self, past: torch.Tensor, beam_width: int, top_k: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
         """Top ``top_k`` trajectories ``(B, K, t_out, J, 3)`` and log-likelihoods ``(B, K)`` of a mixture net."""

@@ -51,7 +51,7 @@ class ForecastModule(L.LightningModule):
         self.save_hyperparameters()
         n_features = get_layout(layout).n_joints * 3
         network = instantiate(net, n_features=n_features, t_out=t_out, _convert_="all")
-        self.forecaster = PoseForecaster(network, layout, canonicalize, [float(s) for s in scale])
+        self.forecaster = PoseForecaster(network, layout, canonicalize, [float(s) for s in scale], t_in=t_in)
         self._val = None
 
     @property
