@@ -199,3 +199,13 @@ def test_table1_and_notebook_on_a_tiny_run(smoke_run, env, tmp_path):
         os.environ.pop("HRIML_TABLE1_DIR")
         os.environ.pop("MLFLOW_TRACKING_URI")
     assert (out / "notebook_mpjpe_vs_horizon.png").is_file()
+
+
+def test_forecaster_trains_on_the_upper_body_layout_too(env, tmp_path):
+    run = tmp_path / "upper8"
+    _run("hriml.apps.train", SMOKE + [f"hydra.run.dir={run}", "data.layout=UPPER8", "logger=none",
+                                      "evaluate.figures=false", "model=seq2seq_am_rc_bi"], env, tmp_path)
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["layout"] == "UPPER8" and m["model/mpjpe_mm_1000"] > 0
+    ckpt = torch.load(run / "checkpoints/last.ckpt", weights_only=True)
+    assert ckpt["hyper_parameters"]["layout"] == "UPPER8"

@@ -1,4 +1,4 @@
-ckpt: outputs/train/2026-12-12_05-46-21_seq2seq_t2v64_s0/checkpoints/best.ckpt
+ckpt: outputs/train/default_run_20261212_062510/checkpoints/best.ckpt
 split: test
 beam_width: null
 radius: 0.1

@@ -4,7 +4,7 @@ Reads every job's ``metrics.json`` under the sweep folder(s), groups the jobs by
 ``results.csv`` and ``results.md`` (plus ``mpjpe_vs_horizon.png``) into ``--out`` (default
 ``experiments/table1``): per row the parameter count, hidden size, MPJPE in mm and accuracy at 330 / 720 /
 1000 ms as mean ± std over seeds, and the CPU inference time per horizon (batch 1, one thread, eager
-PyTorch, mean ± std over repeated calls of the seed-0 checkpoint, decoding only as many steps as the
+PyTorch, median and 90th percentile over repeated calls of the seed-0 checkpoint, decoding only as many steps as the
 horizon needs). The zero- and constant-velocity baselines are rows of the same table.
 """
 
@@ -56,7 +56,7 @@ def collect(sweep_dirs: list[Path]) -> list[dict]:
 
 
 def time_per_horizon(ckpt: str, fps: float, repeats: int = 200, warmup: int = 20) -> dict[int, tuple[float, float]]:
-    """Mean and std (ms) of one batch-1 forecast per horizon, eager PyTorch, one thread."""
+    """Median and 90th percentile (ms) of one batch-1 forecast per horizon, eager PyTorch, one thread."""
     from hriml.training.checkpoint import load_forecast_module
 
     module = load_forecast_module(ckpt)
@@ -76,9 +76,19 @@ def time_per_horizon(ckpt: str, fps: float, repeats: int = 200, warmup: int = 20
                 t0 = time.perf_counter()
                 fn(past)
                 ts.append((time.perf_counter() - t0) * 1000.0)
-            out[ms] = (float(np.mean(ts)), float(np.std(ts)))
+            out[ms] = (float(np.median(ts)), float(np.percentile(ts, 90)))
     fc.net.t_out = full
     return out
+
+
+def cpu_name() -> str:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def pm(values, fmt="{:.1f}") -> str:
@@ -104,7 +114,7 @@ def build_table(jobs: list[dict], repeats: int = 200) -> tuple[pd.DataFrame, pd.
         for ms in HORIZONS_MS:
             row[f"acc {ms} ms (%)"] = pm(g[f"model/acc_pct_{ms}"])
         for ms in HORIZONS_MS:
-            row[f"CPU time {ms} ms (ms)"] = f"{times[ms][0]:.3f} ± {times[ms][1]:.3f}"
+            row[f"CPU time {ms} ms (ms)"] = f"{times[ms][0]:.3f} (p90 {times[ms][1]:.3f})"
         rows.append(row)
         for _, j in g.iterrows():
             r = {"model": model, "seed": j["seed"], "params": j["n_params"], "hidden": j["hidden_size"]}
@@ -181,9 +191,9 @@ def main(argv: list[str] | None = None) -> int:
         "- MPJPE: mean Euclidean joint error in millimetres over all test windows and joints at that horizon.",
         f"- Mean ± std over seeds ({', '.join(str(s) for s in sorted(set(raw['seed'])) if s >= 0)}); "
         f"training steps per job: {steps}.",
-        "- CPU time: one batch-1 forecast of that horizon, eager PyTorch, 1 thread, mean ± std over "
-        f"{args.repeats} calls after warm-up, seed-0 checkpoint; {platform.processor() or platform.machine()}, "
-        f"torch {torch.__version__}.",
+        "- CPU time: one batch-1 forecast of that horizon, eager PyTorch, 1 thread, median (90th percentile) over "
+        f"{args.repeats} calls after warm-up, seed-0 checkpoint; {cpu_name()}, torch {torch.__version__}. "
+        "ONNX Runtime figures belong to the runtime benchmark.",
         "- Hidden sizes keep the ratios of the paper's 'Number of GRUs' column, scaled by 1/20 for the CPU.",
         "",
         table.drop(columns=["model"]).to_markdown(index=False),
