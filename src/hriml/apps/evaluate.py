@@ -6,6 +6,10 @@ Examples::
     hriml-evaluate ckpt=... data=bvh 'data.paths=[../shared/data/mocap]' data.joint_map=auto
     hriml-evaluate ckpt=... data=csv 'data.paths=[recording.csv]'
 
+``ckpt`` may also be an ONNX file written by ``hriml-export`` (``ckpt=<run>/export/<model>.onnx``): the model
+then runs on ONNX Runtime through the same :class:`~hriml.runtime.predictor.Predictor` protocol, with the same
+metrics, tables and figures (``threads`` sets ORT's intra-op threads too).
+
 The checkpoint fixes frame rate, window lengths and joint layout; the data are resampled and mapped to them.
 Writes ``summary.{csv,md}``, ``metrics.{csv,json}`` and ``figures/`` into ``out_dir`` (default: the run folder).
 """
@@ -29,17 +33,17 @@ log = logging.getLogger("hriml.evaluate")
 def evaluate(cfg: DictConfig) -> dict:
     from hydra.utils import instantiate
 
-    from hriml.models.seq2seq import count_parameters
-    from hriml.training.checkpoint import load_forecast_module
+    from hriml.runtime.predictor import load_predictor
     from hriml.training.evaluation import atomic_write_text, evaluate_forecaster, plot_results, write_results
 
-    if cfg.get("threads"):
-        torch.set_num_threads(int(cfg.threads))
-    module = load_forecast_module(cfg.ckpt)
-    hp = module.hparams
+    threads = int(cfg.threads) if cfg.get("threads") else None
+    if threads:
+        torch.set_num_threads(threads)
+    # a .ckpt -> PyTorch (the module itself is evaluated), an .onnx from hriml-export -> ONNX Runtime
+    model = load_predictor(cfg.ckpt, threads=threads)  # name, fps, t_in, t_out, layout: the model's
     data_cfg = OmegaConf.to_container(cfg.data, resolve=True)
     # the checkpoint decides the model's rate, window and layout
-    data_cfg.update(fps=hp.fps, past_s=hp.t_in / hp.fps, future_s=hp.t_out / hp.fps, layout=hp.layout)
+    data_cfg.update(fps=model.fps, past_s=model.t_in / model.fps, future_s=model.t_out / model.fps, layout=model.layout)
     dm = instantiate(data_cfg, _convert_="all")
     ds = dm.dataset(cfg.split)
     if cfg.out_dir:
@@ -48,18 +52,18 @@ def evaluate(cfg: DictConfig) -> dict:
         out = Path(HydraConfig.get().runtime.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    beam = cfg.beam_width if cfg.beam_width is not None else hp.net.get("beam_width")
+    beam = cfg.beam_width if cfg.beam_width is not None else model.config.get("beam_width")
     t0 = time.perf_counter()
-    result = evaluate_forecaster(module.forecaster, ds, dm.fps, radius=cfg.radius, beam_width=beam)
+    result = evaluate_forecaster(model.as_module(), ds, dm.fps, radius=cfg.radius, beam_width=beam)
     source = data_cfg["source"]
     files = data_cfg.get("paths") or []
-    extra = {"ckpt": str(cfg.ckpt), "model": hp.name, "n_params": count_parameters(module.forecaster.net),
-             "source": source, "files": [str(f) for f in files], "split": cfg.split, "layout": hp.layout,
+    extra = {"ckpt": str(cfg.ckpt), "model": model.name, "n_params": model.n_params, "backend": model.backend,
+             "source": source, "files": [str(f) for f in files], "split": cfg.split, "layout": model.layout,
              "sequences": [s.source or s.subject for s in dm.splits[cfg.split]], "seconds": time.perf_counter() - t0}
-    title = cfg.title or f"{hp.name} on {source} ({cfg.split})"
+    title = cfg.title or f"{model.name} on {source} ({cfg.split})"
     metrics = write_results(result, out, dm.fps, extra, title=title)
     if cfg.figures:
-        plot_results(result, out / "figures", hp.layout, dm.fps)
+        plot_results(result, out / "figures", model.layout, dm.fps)
     log.info("%s\n%s", title, (out / "summary.md").read_text().split("\n\n", 1)[-1])
     log.info("results in %s", out)
     return metrics

@@ -4,7 +4,7 @@ defaults:
   - _self_
   - data: synthetic
 
-ckpt: ???              # a checkpoint written by hriml-train (e.g. outputs/train/<run>/checkpoints/best.ckpt)
+ckpt: ???              # a checkpoint of hriml-train (outputs/train/<run>/checkpoints/best.ckpt) or an ONNX file of hriml-export
 split: test            # synthetic: train / val / test; bvh and csv files are all test data
 beam_width: null       # beam search width for mixture models (null: the model config's beam_width)
 radius: 0.10           # accuracy = share of predicted joints within this many metres

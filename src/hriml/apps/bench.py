@@ -1,0 +1,52 @@
+"""``hriml-bench forecast``: eager PyTorch vs ONNX Runtime latency and throughput of every Table 1 row.
+
+    hriml-bench forecast                                   # all rows, fresh weights, -> experiments/runtime/
+    hriml-bench forecast --sweep multirun/<table1 sweep>   # the trained seed-0 checkpoints instead
+    hriml-bench forecast --rows seq2seq_t2v64 --calls 2000
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hriml.runtime.bench import ROWS
+
+    ap = argparse.ArgumentParser(prog="hriml-bench", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    fc = sub.add_parser("forecast", help="forecaster latency: eager PyTorch vs ONNX Runtime")
+    fc.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
+    fc.add_argument("--horizons", nargs="+", type=int, default=[330, 720, 1000])
+    fc.add_argument("--calls", type=int, default=1000, help="timed calls per figure (after warm-up)")
+    fc.add_argument("--warmup", type=int, default=100)
+    fc.add_argument("--sweep", type=Path, default=None, help="a table1_ablation multirun folder (trained weights)")
+    fc.add_argument("--out", type=Path, default=Path("experiments/runtime"))
+    args = ap.parse_args(argv)
+    if args.calls < 1 or args.warmup < 0:
+        ap.error("--calls must be >= 1 and --warmup >= 0")
+    if args.sweep is not None and not args.sweep.is_dir():
+        print(f"hriml-bench: error: --sweep {args.sweep} is not a folder", file=sys.stderr)
+        return 2
+
+    from hriml.runtime.bench import bench_forecast, environment, plot, write_tables
+
+    command = "hriml-bench " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    meta = environment(command, args.calls, args.warmup)
+    try:
+        df = bench_forecast(args.rows, args.horizons, args.calls, args.warmup, sweep=args.sweep,
+                            progress=lambda s: print(s, flush=True))
+    except (FileNotFoundError, ValueError) as e:
+        print(f"hriml-bench: error: {e}", file=sys.stderr)
+        return 2
+    write_tables(df, args.out, meta)
+    plot(df, args.out / "latency.png", horizon_ms=max(args.horizons))
+    print((args.out / "latency.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
