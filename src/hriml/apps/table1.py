@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from hriml.runtime.bench import cpu_model as cpu_name
 from hriml.training.evaluation import ACCURACY_DEFINITION, atomic_write_text, horizon_note
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
@@ -79,16 +79,6 @@ def time_per_horizon(ckpt: str, fps: float, repeats: int = 200, warmup: int = 20
             out[ms] = (float(np.median(ts)), float(np.percentile(ts, 90)))
     fc.net.t_out = full
     return out
-
-
-def cpu_name() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def pm(values, fmt="{:.1f}") -> str:
