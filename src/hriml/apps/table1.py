@@ -13,14 +13,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import torch
 
-from hriml.runtime.bench import cpu_model as cpu_name
+from hriml.runtime.bench import cpu_model as cpu_name, latencies_ms
 from hriml.training.evaluation import ACCURACY_DEFINITION, atomic_write_text, horizon_note
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
@@ -69,13 +68,7 @@ def time_per_horizon(ckpt: str, fps: float, repeats: int = 200, warmup: int = 20
         for ms in HORIZONS_MS:
             fc.net.t_out = min(horizon_frame(ms, fps), full)
             fn = (lambda p: fc.beam_search(p, beam_width=beam, top_k=1)) if beam and beam > 1 else fc
-            for _ in range(warmup):
-                fn(past)
-            ts = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                fn(past)
-                ts.append((time.perf_counter() - t0) * 1000.0)
+            ts = latencies_ms(fn, past, repeats, warmup)
             out[ms] = (float(np.median(ts)), float(np.percentile(ts, 90)))
     fc.net.t_out = full
     return out
