@@ -129,7 +129,7 @@ def test_bad_shapes_raise_naming_them():
 
 
 def test_identify_operators_rules():
-    T, S, St, O = "T-Pose", "Sit", "Stand", "Operate"
+    T, St, O = "T-Pose", "Stand", "Operate"
     frames = [{1: St, 2: O}, {1: St, 2: T, 3: T}, {1: T, 3: St}, {4: T}]
     assert identify_operators(frames, 1) == {2}  # the first T-poser; later T-poses ignored
     assert identify_operators(frames, 2) == {2, 3}  # two T-posers in one frame fill both places
@@ -146,3 +146,54 @@ def test_identify_operators_rules():
         identify_operators(frames, -1)
     with pytest.raises(ValueError, match="frame 0"):
         identify_operators([[1, 2]], 1)
+
+
+def test_train_action_task_writes_the_run_and_logs_to_mlflow(tmp_path, monkeypatch):
+    """``hriml-train task=action``'s function on a small composed config, with a temporary SQLite MLflow store."""
+    import json
+
+    from hydra import compose, initialize_config_module
+    from mlflow.tracking import MlflowClient
+
+    from hriml.training.action_module import train_action_task
+
+    store = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
+    monkeypatch.chdir(tmp_path)
+    with initialize_config_module("hriml.conf", version_base="1.3"):
+        cfg = compose("train", overrides=["task=action", "action.n_per_class=120", "action.epochs=3",
+                                          "action.batch_size=64", "action.log_every=1", "seed=2"])
+    assert cfg.action.lr == 0.003 and cfg.logger.experiment_name == "hriml-action" and cfg.logger.enabled
+    run = tmp_path / "run"
+    m = train_action_task(cfg, run)
+    for f in ("action_classifier.pt", "confusion.csv", "confusion.md", "metrics.json"):
+        assert (run / f).is_file(), f
+    saved = json.loads((run / "metrics.json").read_text())
+    assert saved["accuracy"] == pytest.approx(m["accuracy"]) and 0 <= m["accuracy"] <= 100
+    assert {f"per_class/{a}" for a in ACTIONS} <= set(saved) and saved["n_train"] > 0 and saved["n_test"] > 0
+    assert len(saved["test_subjects"]) == 4 and saved["train_time_s"] > 0 and saved["epochs"] == 3
+    net = load_action_classifier(run / "action_classifier.pt")
+    X, _, _ = make_action_dataset(10, seed=5)
+    assert set(net.predict(X).tolist()) <= {UNKNOWN, 0, 1, 2, 3}
+    client = MlflowClient(tracking_uri=store)
+    r = client.get_run(saved["mlflow_run_id"])
+    assert r.data.metrics["test/accuracy"] == pytest.approx(m["accuracy"])
+    assert r.data.params["action.epochs"] == "3" and len(client.get_metric_history(r.info.run_id, "train/loss")) == 3
+    artifacts = {a.path for a in client.list_artifacts(r.info.run_id)}
+    assert {"action_classifier.pt", "metrics.json", "confusion.md"} <= artifacts
+
+
+def test_train_action_task_without_mlflow_and_bad_keys(tmp_path):
+    from hydra import compose, initialize_config_module
+    from omegaconf import open_dict
+
+    from hriml.training.action_module import train_action_task
+
+    with initialize_config_module("hriml.conf", version_base="1.3"):
+        cfg = compose("train", overrides=["task=action", "action.n_per_class=40", "action.epochs=1", "logger=none"])
+    m = train_action_task(cfg, tmp_path)
+    assert "mlflow_run_id" not in m and (tmp_path / "action_classifier.pt").is_file()
+    with open_dict(cfg):
+        cfg.action.epochz = 3
+    with pytest.raises(ValueError, match=r"action: unknown keys \['epochz'\]"):
+        train_action_task(cfg, tmp_path)

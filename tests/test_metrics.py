@@ -5,7 +5,12 @@ import pytest
 import torch
 
 from hriml.training.metrics import (
-    accuracy_per_step, constant_velocity, horizon_frame, mpjpe_per_step, summarize, zero_velocity,
+    accuracy_per_step,
+    constant_velocity,
+    horizon_frame,
+    mpjpe_per_step,
+    summarize,
+    zero_velocity,
 )
 
 

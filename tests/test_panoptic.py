@@ -73,7 +73,7 @@ def test_calibration_and_projection_against_hand_computation(tmp_path):
     path.write_text(json.dumps(calib([CAM])))
     cams = load_calibration(path)
     cam = cams["00_16"]
-    intr, T, dist = cam.intrinsics, cam.camera_from_world, cam.dist_coef
+    intr, T = cam.intrinsics, cam.camera_from_world
     assert (intr.fx, intr.fy, intr.cx, intr.cy, intr.width, intr.height) == (1000, 1100, 960, 540, 1920, 1080)
     assert T.src == "world" and T.dst == "camera"
     np.testing.assert_allclose(T.t, [0.1, 0.2, 3.0])  # cm -> m

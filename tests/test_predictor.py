@@ -19,8 +19,14 @@ from omegaconf import OmegaConf
 
 import hriml
 from hriml.runtime.export import export_onnx, parity_poses
-from hriml.runtime.predictor import (OnnxPredictor, Predictor, TorchPredictor, beam_search_numpy, check_window,
-                                     load_predictor)
+from hriml.runtime.predictor import (
+    OnnxPredictor,
+    Predictor,
+    TorchPredictor,
+    beam_search_numpy,
+    check_window,
+    load_predictor,
+)
 from hriml.skeleton import INHARD17
 from hriml.training.forecast_module import ForecastModule
 

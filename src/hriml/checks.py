@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # annotations only
+    import numpy as np
 
 __all__ = ["finite_number", "points3"]
 
@@ -23,7 +27,7 @@ def finite_number(what: str, value, low: float | None = None, strict: bool = Fal
     return v
 
 
-def points3(what: str, value, min_count: int = 1, meaning: str = "positions in metres") -> "np.ndarray":
+def points3(what: str, value, min_count: int = 1, meaning: str = "positions in metres") -> np.ndarray:
     """``value`` as a float64 ``(N, 3)`` array with ``N >= min_count`` finite rows, else one ValueError."""
     import numpy as np
 

@@ -7,6 +7,11 @@ Examples::
     hriml-replay scenario=danger_exit 'models=[...]'                            # Table 4
     hriml-replay scenario=danger_enter_iso 'models=[...]'                       # ISO/TS 15066 zone rule
     hriml-replay scenario.repetitions=2 'scenario.speeds={medium: 0.3}'         # a quick look, baselines only
+    hriml-replay scenario=multihuman_perception scenario.pose3d_model=<pose3d.onnx>  # perception chain latency
+
+``scenario=multihuman_perception`` (kind ``multihuman_perception``) is handled by
+:func:`hriml.sim.perception_replay.perception_replay`; it ignores ``models``, ``baselines``, ``reference``,
+``repetitions`` and ``variants``.
 
 Every model (``.onnx`` from ``hriml-export`` on ONNX Runtime, or a ``.ckpt`` on PyTorch) and every baseline
 in ``baselines`` runs through the same sensing frames of each repetition (:mod:`hriml.sim.scenarios`). The
@@ -94,8 +99,12 @@ def _notes(scn, cfg, df) -> list[str]:
 
 
 def replay(cfg: DictConfig) -> dict:
-    from hriml.sim import report
+    if cfg.scenario.get("kind") == "multihuman_perception":  # the perception chain in a multi-human task
+        from hriml.sim.perception_replay import perception_replay
+
+        return perception_replay(cfg)
     from hriml.files import atomic_write_text
+    from hriml.sim import report
 
     threads = int(cfg.threads) if cfg.get("threads") else None
     if threads:
@@ -161,8 +170,6 @@ def replay(cfg: DictConfig) -> dict:
 
 def _log_mlflow(cfg, scn, table, timing, out: Path) -> str | None:
     """One run of experiment ``hriml-replay``: parameters, headline metrics, the run folder's files."""
-    import warnings
-
     try:
         from mlflow.tracking import MlflowClient
 
@@ -192,9 +199,9 @@ def _log_mlflow(cfg, scn, table, timing, out: Path) -> str | None:
             client.set_terminated(rid)
         return rid
     except Exception as e:  # an unreachable server or a locked store: the results on disk stand  # noqa: BLE001
-        msg = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
-        warnings.warn(f"replay written, but not logged to MLflow: {type(e).__name__}: {msg}", RuntimeWarning,
-                      stacklevel=2)
+        from hriml.training.tracking import warn_not_logged
+
+        warn_not_logged("replay", e)
         return None
 
 

@@ -19,7 +19,8 @@ import numpy as np
 import pandas as pd
 import torch
 
-from hriml.runtime.bench import cpu_model as cpu_name, latencies_ms
+from hriml.runtime.bench import cpu_model as cpu_name
+from hriml.runtime.bench import latencies_ms
 from hriml.training.evaluation import ACCURACY_DEFINITION, atomic_write_text, horizon_note
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 

@@ -1,7 +1,10 @@
-"""``hriml-train``: train a pose forecaster (Hydra app; ``hriml-train --help`` lists the config groups).
+"""``hriml-train``: train a model (Hydra app; ``hriml-train --help`` lists the config groups).
 
-Writes into its run folder: ``config.yaml`` (resolved), ``checkpoints/{best,last}.ckpt``, ``metrics.json``,
-``metrics.csv`` (per future frame), ``summary.{csv,md}`` and ``figures/*.png``; the same go to an MLflow run.
+``task`` picks what is trained: ``forecast`` (default, the seed-001 pose forecaster), ``pose3d`` (the
+multi-person 3D pose CNN, :func:`hriml.training.pose3d_module.train_pose3d`) or ``action`` (the action
+classifier, :func:`hriml.training.action_module.train_action_task`). The forecaster's run writes into its run
+folder: ``config.yaml`` (resolved), ``checkpoints/{best,last}.ckpt``, ``metrics.json``, ``metrics.csv`` (per
+future frame), ``summary.{csv,md}`` and ``figures/*.png``; the same go to an MLflow run.
 """
 
 from __future__ import annotations
@@ -57,15 +60,65 @@ def build_module(cfg: DictConfig, dm):
     )
 
 
-def train(cfg: DictConfig) -> dict:
-    """Train, pick the best checkpoint on validation, evaluate it on the test split; return its metrics."""
-    import lightning as L
+def lightning_trainer(cfg: DictConfig, run_dir: Path):
+    """``(trainer, mlflow_logger or None, callbacks)`` of ``cfg.trainer`` / ``cfg.callbacks`` / ``cfg.logger``,
+    checkpoints into ``<run_dir>/checkpoints`` (shared by every Lightning task)."""
     from hydra.utils import instantiate
     from lightning.pytorch.loggers import MLFlowLogger
 
+    from hriml.training.tracking import ensure_experiment, resolve_tracking_uri
+
+    loggers, mlf = [], None
+    if cfg.logger.get("enabled"):
+        uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
+        ensure_experiment(uri, cfg.logger.experiment_name, art)
+        mlf = MLFlowLogger(experiment_name=cfg.logger.experiment_name, tracking_uri=uri, run_name=cfg.logger.run_name,
+                           artifact_location=art, log_model=False)
+        loggers.append(mlf)
+        log.info("MLflow: %s (experiment %s)", uri, cfg.logger.experiment_name)
+    callbacks = [instantiate(c) for c in cfg.callbacks.values()]
+    for c in callbacks:
+        if hasattr(c, "dirpath") and hasattr(c, "save_last"):
+            c.dirpath = str(run_dir / "checkpoints")
+    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks, default_root_dir=str(run_dir))
+    return trainer, mlf, callbacks
+
+
+def train(cfg: DictConfig) -> dict:
+    """Train ``cfg.task.name``'s model, pick the best checkpoint on validation, evaluate it on the test split;
+    return its metrics."""
+    task = (cfg.get("task") or {}).get("name", "forecast")
+    if task not in ("forecast", "pose3d", "action"):
+        raise ValueError(f"task: expected forecast, pose3d or action, got {task!r}")
+    if task == "forecast":
+        return train_forecast(cfg)
+    import lightning as L
+
+    run_dir = run_dir_of(cfg)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    logging.getLogger("lightning.pytorch").propagate = False
+    from hriml.files import atomic_write_text
+
+    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    L.seed_everything(int(cfg.seed), workers=True)
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
+    if task == "pose3d":
+        from hriml.training.pose3d_module import train_pose3d
+
+        return train_pose3d(cfg, run_dir)
+    from hriml.training.action_module import train_action_task
+
+    return train_action_task(cfg, run_dir)
+
+
+def train_forecast(cfg: DictConfig) -> dict:
+    """The forecaster: train, pick the best checkpoint on validation, evaluate it on the test split."""
+    import lightning as L
+    from hydra.utils import instantiate
+
     from hriml.training.checkpoint import load_forecast_module
     from hriml.training.evaluation import atomic_write_text, evaluate_forecaster, plot_results, write_results
-    from hriml.training.tracking import ensure_experiment, resolve_tracking_uri
 
     run_dir = run_dir_of(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -88,19 +141,7 @@ def train(cfg: DictConfig) -> dict:
     n_params = count_parameters(module.forecaster.net)
     log.info("model %s: %d parameters", cfg.model.name, n_params)
 
-    loggers, mlf = [], None
-    if cfg.logger.get("enabled"):
-        uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
-        ensure_experiment(uri, cfg.logger.experiment_name, art)
-        mlf = MLFlowLogger(experiment_name=cfg.logger.experiment_name, tracking_uri=uri, run_name=cfg.logger.run_name,
-                           artifact_location=art, log_model=False)
-        loggers.append(mlf)
-        log.info("MLflow: %s (experiment %s)", uri, cfg.logger.experiment_name)
-    callbacks = [instantiate(c) for c in cfg.callbacks.values()]
-    for c in callbacks:
-        if hasattr(c, "dirpath") and hasattr(c, "save_last"):
-            c.dirpath = str(run_dir / "checkpoints")
-    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks, default_root_dir=str(run_dir))
+    trainer, mlf, callbacks = lightning_trainer(cfg, run_dir)
     if mlf is not None:
         flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items() if k != "hydra"}
         mlf.log_hyperparams({**flat, "n_params": n_params})
@@ -152,7 +193,10 @@ def _flatten(d: dict, prefix: str = "") -> dict:
 @user_errors("hriml-train")
 def main(cfg: DictConfig) -> float:
     metrics = train(cfg)
-    return float(metrics.get("model/mpjpe_mm_1000", float("nan")))
+    for key in ("model/mpjpe_mm_1000", "depth/mpjpe_mm", "accuracy"):  # the sweep objective of each task
+        if key in metrics:
+            return float(metrics[key])
+    return float("nan")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,8 @@
 #   hriml-replay scenario=danger_enter 'models=[...]'                                     # Table 3
 #   hriml-replay scenario=danger_exit 'models=[...]'                                      # Table 4
 #   hriml-replay scenario=danger_enter_iso 'models=[...]'     # ISO/TS 15066 speed and separation rule
+#   hriml-replay scenario=multihuman_perception scenario.pose3d_model=<pose3d.onnx>  # perception chain latency
+#     (its own keys under scenario; models, baselines, reference, repetitions, variants are not used)
 defaults:
   - _self_
   - scenario: hand_following

@@ -1,5 +1,6 @@
 # hriml-train: the seed's pose forecaster (Time2Vec 64 + attention + residual + Bi-GRU) on synthetic data.
-# Groups: data, model, trainer, callbacks, logger, experiment (paper-table presets), hydra/launcher.
+# Groups: task (forecast | pose3d | action), data, model, trainer, callbacks, logger, experiment (paper-table
+# presets), hydra/launcher. task=pose3d and task=action bring their own settings (conf/task/*.yaml).
 defaults:
   - _self_
   - data: synthetic
@@ -7,6 +8,7 @@ defaults:
   - trainer: default
   - callbacks: default
   - logger: mlflow
+  - task: forecast
   - experiment: null
 
 seed: 0

@@ -964,7 +964,7 @@ def _task_pull(S: _Session) -> None:
 
 
 def _task_reach_overhead(S: _Session) -> None:
-    d, nd, rng = S.dom, S.nd, S.rng
+    d, rng = S.dom, S.rng
     shelf = np.array([rng.uniform(0.15, 0.3), S.sd * rng.uniform(0.05, 0.28), S.shoulder_z + rng.uniform(0.2, 0.33)])
     if rng.random() < 0.3:  # a heavy box: both hands
         S.both(shelf + [0, -0.12 + S.sd * 0.0, 0], shelf + [0, 0.12, 0], swivel=0.5)

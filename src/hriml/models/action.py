@@ -35,7 +35,7 @@ def features_2d(X_pixels) -> tuple[np.ndarray, np.ndarray]:
     Xn = normalise_2d(X_pixels)
     ok = np.isfinite(Xn[:, 0]).all(axis=-1)  # the neck is (0, 0) exactly where normalisation worked
     vis = np.isfinite(Xn).all(axis=-1)
-    coords = np.where(vis[..., None], Xn, 0.0).reshape(len(Xn), -1)
+    coords = np.where(vis[..., None], Xn, 0.0).reshape(len(Xn), 2 * Xn.shape[1])  # explicit: N may be 0
     return np.concatenate([coords, vis.astype(np.float32)], axis=1).astype(np.float32), ok
 
 

@@ -124,6 +124,16 @@ class Pose3DNet(nn.Module):
 
     ``forward`` returns a list of ``stages`` dicts (the last is the prediction); ``predict`` the last only.
     ``in_channels``: 3 for RGB, 1 for a depth or thermal image, 2 for both.
+
+    ``coords`` (CoordConv, Liu et al. 2018): the 3D branch also sees two channels of map-pixel coordinates
+    (column and row relative to the map centre, divided by 32). The location maps hold *absolute*
+    camera-frame x and y, which depend on where in the image a person stands; a fully convolutional
+    branch cannot know that from appearance alone. Assumes the principal point near the image centre.
+
+    ``input_skip``: the 3D branch also sees the input image itself, sampled at the map pixels (nearest
+    neighbour). With a depth channel this hands the branch the metric depth of the surface at each pixel,
+    which the location maps' z is close to; the backbone's normalised features keep it only coarsely. (Not
+    in the seed, whose input is RGB; ``experiments/pose3d`` measures it.)
     """
 
     stride = 8
@@ -137,8 +147,9 @@ class Pose3DNet(nn.Module):
         return h, w
 
     def __init__(self, layout: str = "PANOPTIC15", in_channels: int = 2, width: float = 1.0, stages: int = 2,
-                 head_channels: int = 64, res_blocks: int = 2):
+                 head_channels: int = 64, res_blocks: int = 2, coords: bool = True, input_skip: bool = False):
         super().__init__()
+        self.coords, self.input_skip = bool(coords), bool(input_skip)
         lay = get_layout(layout)
         self.layout, self.n_joints = lay.name, lay.n_joints
         self.limbs = limbs_of(layout)
@@ -150,25 +161,48 @@ class Pose3DNet(nn.Module):
         for s in range(stages):
             extra = 0 if s == 0 else N + 2 * L  # later stages see the previous stage's 2D maps
             self.stages_2d.append(_head(c + extra, head_channels, N + 2 * L))
-            cin3 = c + N + (0 if s == 0 else 3 * N)
+            cin3 = c + N + (0 if s == 0 else 3 * N) + (2 if self.coords else 0) + (in_channels if input_skip else 0)
             self.stages_3d.append(nn.Sequential(nn.Conv2d(cin3, head_channels, 1), nn.ReLU(),
                                                 *[_ResBlock(head_channels) for _ in range(res_blocks)],
                                                 nn.Conv2d(head_channels, 3 * N, 1)))
 
     def forward(self, image: torch.Tensor) -> list[dict[str, torch.Tensor]]:
-        if image.ndim != 4:
-            raise ValueError(f"image: expected (B, C, H, W), got {tuple(image.shape)}")
+        C = self.backbone.stem[0].in_channels
+        if not torch.jit.is_tracing():  # (ONNX export traces with symbolic sizes: no Python checks on them)
+            self._check(image, C)
         f = self.backbone(image)
         N = self.n_joints
+        grid = [self._coords(f)] if self.coords else []
+        if self.input_skip:  # the input at the map pixels (nearest): metric depth straight to the 3D branch
+            grid.append(F.interpolate(image, size=f.shape[-2:], mode="nearest"))
         out, prev2d, prevloc = [], None, None
         for head2d, head3d in zip(self.stages_2d, self.stages_3d):
             m2d = head2d(f if prev2d is None else torch.cat([f, prev2d], 1))
             heat, paf = m2d[:, :N], m2d[:, N:]
-            x3 = torch.cat([f, heat] + ([] if prevloc is None else [prevloc]), 1)
+            x3 = torch.cat([f, heat] + grid + ([] if prevloc is None else [prevloc]), 1)
             loc = head3d(x3)
             out.append({"heatmaps": heat, "pafs": paf, "locmaps": loc})
             prev2d, prevloc = m2d, loc
         return out
+
+    @staticmethod
+    def _check(image: torch.Tensor, C: int) -> None:
+        if image.ndim != 4 or image.shape[1] != C:
+            raise ValueError(f"image: expected (B, {C}, H, W) ({C} channels, e.g. depth and thermal), got "
+                             f"{tuple(image.shape)}")
+        if image.shape[2] < 32 or image.shape[3] < 32:
+            raise ValueError(f"image: expected at least 32 x 32 pixels (the network down-samples by 8), got "
+                             f"{image.shape[2]} x {image.shape[3]}")
+
+    @staticmethod
+    def _coords(f: torch.Tensor) -> torch.Tensor:
+        """``(B, 2, h, w)``: column and row of each map pixel relative to the map centre, / 32."""
+        B, _, h, w = f.shape
+        xs = (torch.arange(w, dtype=f.dtype, device=f.device) - (w - 1) / 2.0) / 32.0
+        ys = (torch.arange(h, dtype=f.dtype, device=f.device) - (h - 1) / 2.0) / 32.0
+        gx = xs.view(1, 1, 1, w).expand(B, 1, h, w)
+        gy = ys.view(1, 1, h, 1).expand(B, 1, h, w)
+        return torch.cat([gx, gy], 1)
 
     @torch.no_grad()
     def predict(self, image: torch.Tensor) -> dict[str, torch.Tensor]:

@@ -12,10 +12,15 @@ torch so it exports to ONNX as one graph.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 from torch import nn
 
 from hriml.skeleton import get_layout
+
+if TYPE_CHECKING:  # annotations only
+    import numpy as np
 
 __all__ = ["PoseForecaster", "canonical_frame"]
 
@@ -91,7 +96,7 @@ class PoseForecaster(nn.Module):
             raise ValueError(f"{what}: contains NaN/inf joints; the forecaster needs complete poses (fill gaps first)")
 
     @torch.no_grad()
-    def predict(self, past) -> "np.ndarray":
+    def predict(self, past) -> np.ndarray:
         """NumPy in, NumPy out: ``(T, J, 3)`` or ``(B, T, J, 3)`` past poses -> future poses of the same rank.
 
         Checks the layout, the window length (at least the ``t_in`` frames the model was trained on; the

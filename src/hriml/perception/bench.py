@@ -1,9 +1,10 @@
 """``hriml-bench pose3d``: per-frame time of the multi-person perception stages, by number of people.
 
 For 1-4 people in rendered synthetic scenes (455 x 256, :mod:`hriml.data.scenes`): the CNN through ONNX
-Runtime (the exported :class:`~hriml.models.pose3d.Pose3DNet`; its time does not depend on its weights, so an
-untrained network of the deployed size is timed), the priority-redundancy association on the scene's
-ground-truth-encoded maps, and the skeleton tracker on the people's 3D poses. Targets (issue 6): CNN <= 30 ms
+Runtime (the exported :class:`~hriml.models.pose3d.Pose3DNet`; its time does not depend on its weights, so
+without ``--model`` an untrained network of the deployed size is timed), the priority-redundancy association
+on the scene's ground-truth-encoded maps and, with ``--model <pose3d.onnx>`` (from ``hriml-export``), also on
+that trained network's own maps, and the skeleton tracker on the people's 3D poses. Targets (issue 6): CNN <= 30 ms
 on 2 cores and flat in the number of people, association <= 2 ms and tracker <= 0.5 ms for 4 people.
 """
 
@@ -31,7 +32,8 @@ def _median_ms(fn, n: int, warmup: int = 3) -> float:
     return 1e3 * float(np.median(ts))
 
 
-def bench_pose3d(people=(1, 2, 3, 4), calls: int = 30, threads: int = 2, seed: int = 0) -> pd.DataFrame:
+def bench_pose3d(people=(1, 2, 3, 4), calls: int = 30, threads: int = 2, seed: int = 0,
+                 model: str | Path | None = None) -> pd.DataFrame:
     import onnxruntime as ort
     import torch
 
@@ -43,10 +45,12 @@ def bench_pose3d(people=(1, 2, 3, 4), calls: int = 30, threads: int = 2, seed: i
     from hriml.runtime.export_pose3d import export_pose3d
 
     torch.manual_seed(seed)
-    net = Pose3DNet(in_channels=2).eval()
+    if model is not None and not Path(model).is_file():
+        raise FileNotFoundError(f"--model {model}: no such ONNX file (export one with hriml-export)")
     with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "pose3d.onnx"
-        export_pose3d(net, path)
+        path = Path(model) if model is not None else Path(d) / "pose3d.onnx"
+        if model is None:
+            export_pose3d(Pose3DNet(in_channels=2).eval(), path)
         so = ort.SessionOptions()
         so.intra_op_num_threads = threads
         sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
@@ -67,10 +71,17 @@ def bench_pose3d(people=(1, 2, 3, 4), calls: int = 30, threads: int = 2, seed: i
                 tracker.update(frames[k[0] % len(frames)])
                 k[0] += 1
 
-            rows.append({
+            row = {
                 "people": n, "people_found": len(found), "image": f"{W}x{H}",
                 "cnn_ort_ms": _median_ms(lambda: sess.run(None, {"image": image}), calls),
                 "association_ms": _median_ms(lambda: associate(t["heatmaps"], t["pafs"], t["locmaps"], K), calls),
+            }  # fmt: skip
+            if model is not None:  # the trained network's own maps
+                hm, pf, lm = (a[0] for a in sess.run(None, {"image": image}))
+                row["people_found_cnn"] = len(associate(hm, pf, lm, K))
+                row["association_cnn_ms"] = _median_ms(lambda: associate(hm, pf, lm, K), calls)
+            rows.append({
+                **row,
                 "tracker_ms": _median_ms(track, max(calls, 100)),
                 "render_ms": _median_ms(lambda: render(sc, 0), 5, warmup=1),
             })  # fmt: skip
@@ -90,17 +101,23 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="hriml-bench pose3d", description=__doc__.split("\n\n")[0])
     ap.add_argument("--calls", type=int, default=30)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--model", type=Path, default=None,
+                    help="a trained pose3d.onnx (hriml-export): also time the association on its maps")
     ap.add_argument("--out", type=Path, default=Path("experiments/pose3d_runtime"))
     a = ap.parse_args(argv)
     if a.calls < 1 or a.threads < 1:
         ap.error("--calls and --threads must be >= 1")
-    df = bench_pose3d(calls=a.calls, threads=a.threads)
+    if a.model is not None and not a.model.is_file():
+        ap.error(f"--model {a.model}: no such file (export the CNN with hriml-export ckpt=<best.ckpt>)")
+    df = bench_pose3d(calls=a.calls, threads=a.threads, model=a.model)
     write_table(df, a.out, "pose3d_runtime", "Multi-person perception: per-frame time of each stage (ms, median)",
                 [f"machine: {cpu_model()}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, "
                  f"onnxruntime {onnxruntime.__version__}; ORT intra-op threads = {a.threads}",
-                 "cnn_ort_ms: the exported Pose3DNet (untrained weights: the time does not depend on them) on a "
-                 "2-channel (depth, thermal) 455x256 frame; association_ms: Algorithm 1 on the frame's "
-                 "ground-truth-encoded maps; tracker_ms: one SkeletonTracker.update",
+                 ("cnn_ort_ms: the exported Pose3DNet " + (f"{a.model}" if a.model else "(untrained weights: the "
+                  "time does not depend on them)") + " on a 2-channel (depth, thermal) 455x256 frame; "
+                  "association_ms: Algorithm 1 on the frame's ground-truth-encoded maps"
+                  + ("; association_cnn_ms / people_found_cnn: on the trained network's maps" if a.model else "")
+                  + "; tracker_ms: one SkeletonTracker.update"),
                  "targets (issue 6): CNN <= 30 ms flat in people; association <= 2 ms and tracker <= 0.5 ms for 4",
                  "command: hriml-bench pose3d " + " ".join(sys.argv[2:] if argv is None else argv)])
     print((a.out / "pose3d_runtime.md").read_text())

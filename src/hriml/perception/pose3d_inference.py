@@ -9,8 +9,12 @@ MHRI seed (``../shared/seeds/002_4aff0bbf65384545.txt`` §3.3.3, Algorithm 1, Eq
    people take their joints first; ``order="paf"`` instead builds the skeletons OpenPose's way (every
    connection of a limb ranked by its PAF score over all people), the baseline the issue compares with.
 4. **Joints down the kinematic chain**: for each limb (parent -> child of the layout's tree, from the root
-   outward) a person takes the free child peak with the best PAF line integral from its parent, above
-   ``paf_min``; a taken peak is not given to a farther person.
+   outward) a person takes the free child peak with the best PAF line integral from its parent; a taken
+   peak is not given to a farther person. A connection counts only when it passes OpenPose's two tests
+   (Cao et al. 2017, their released code): at least ``min_frac`` (0.8) of the samples along the segment have
+   ``PAF . u > paf_min``, and the integral with the length prior ``min(0.5 H / |d| - 1, 0)`` (``H`` the image
+   height, ``|d|`` the segment's length in pixels) stays above ``paf_min`` — without them a hidden limb of one
+   person links to a far peak of another.
 5. **Redundancy.** The base pose is read from all location maps at the root pixel (the whole body is
    written there, :mod:`hriml.data.pose3d_targets`); each limb (arm, leg) is then re-read at its first
    detected joint from the root (the limb's joints are written there); other detected joints are read at
@@ -29,12 +33,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import maximum_filter
 
 from hriml.data.pose3d_targets import LIMBS_PANOPTIC15, ROOT
 from hriml.skeleton import get_layout
 
-__all__ = ["Person3D", "find_peaks", "paf_score", "paf_scores", "associate"]
+__all__ = ["Person3D", "find_peaks", "paf_score", "paf_scores", "paf_samples", "associate"]
 
 
 @dataclass
@@ -56,9 +59,20 @@ def find_peaks(heatmaps: np.ndarray, alpha_d: float = 0.3, stride: int = 8) -> l
     if hm.ndim != 3:
         raise ValueError(f"heatmaps: expected (N, h, w), got {hm.shape}")
     N, h, w = hm.shape
-    peak = (hm == maximum_filter(hm, size=(1, 3, 3), mode="constant", cval=-np.inf)) & (hm > alpha_d)
-    js, ys, xs = np.nonzero(peak)
-    lg = np.log(np.maximum(hm, 1e-12))
+    # local maxima of the 3 x 3 neighbourhood (as scipy's maximum_filter would find), tested only at the few
+    # pixels above alpha_d: a pixel is a peak when no neighbour is higher (outside the map counts as -inf)
+    js, ys, xs = np.nonzero(hm > alpha_d)
+    pad = np.pad(hm, ((0, 0), (1, 1), (1, 1)), constant_values=-np.inf)
+    centre = hm[js, ys, xs]
+    keep = np.ones(len(js), dtype=bool)
+    for oy in (0, 1, 2):
+        for ox in (0, 1, 2):
+            if oy != 1 or ox != 1:
+                keep &= centre >= pad[js, ys + oy, xs + ox]
+    js, ys, xs = js[keep], ys[keep], xs[keep]
+
+    def lg(a):
+        return np.log(np.maximum(a, 1e-12))
 
     def offset(a, b, c):  # vertex of the parabola through (-1, a), (0, b), (1, c)
         den = a - 2 * b + c
@@ -68,8 +82,9 @@ def find_peaks(heatmaps: np.ndarray, alpha_d: float = 0.3, stride: int = 8) -> l
     iny = (ys > 0) & (ys < h - 1)
     xm, xp = np.clip(xs - 1, 0, w - 1), np.clip(xs + 1, 0, w - 1)
     ym, yp = np.clip(ys - 1, 0, h - 1), np.clip(ys + 1, 0, h - 1)
-    dx = np.where(inx, offset(lg[js, ys, xm], lg[js, ys, xs], lg[js, ys, xp]), 0.0)
-    dy = np.where(iny, offset(lg[js, ym, xs], lg[js, ys, xs], lg[js, yp, xs]), 0.0)
+    l0 = lg(hm[js, ys, xs])
+    dx = np.where(inx, offset(lg(hm[js, ys, xm]), l0, lg(hm[js, ys, xp])), 0.0)
+    dy = np.where(iny, offset(lg(hm[js, ym, xs]), l0, lg(hm[js, yp, xs])), 0.0)
     rows = np.stack([_to_image(xs + np.clip(dx, -0.5, 0.5), stride), _to_image(ys + np.clip(dy, -0.5, 0.5), stride),
                      hm[js, ys, xs]], axis=-1) if len(js) else np.zeros((0, 3))
     out = []
@@ -82,8 +97,8 @@ def find_peaks(heatmaps: np.ndarray, alpha_d: float = 0.3, stride: int = 8) -> l
 def _sample(maps: np.ndarray, x_img: float, y_img: float, stride: int) -> np.ndarray:
     """Nearest map pixel's values ``(C,)`` at an image point."""
     h, w = maps.shape[1:]
-    ix = int(np.clip(round((x_img + 0.5) / stride - 0.5), 0, w - 1))
-    iy = int(np.clip(round((y_img + 0.5) / stride - 0.5), 0, h - 1))
+    ix = min(max(int(round((x_img + 0.5) / stride - 0.5)), 0), w - 1)  # builtins: np.clip on scalars is slow
+    iy = min(max(int(round((y_img + 0.5) / stride - 0.5)), 0), h - 1)
     return maps[:, iy, ix]
 
 
@@ -93,6 +108,14 @@ _TS: dict[int, np.ndarray] = {}  # sample positions along a segment, per sample 
 def paf_scores(paf_xy: np.ndarray, A: np.ndarray, B: np.ndarray, stride: int = 8, samples: int = 10) -> np.ndarray:
     """PAF line integrals (Cao et al. 2017, Eq. 10), all pairs: ``A (P, 2)`` to ``B (K, 2)`` image points ->
     ``(P, K)``, the mean of ``PAF . u`` over ``samples`` points of each segment (nearest map pixel)."""
+    vals, n = paf_samples(paf_xy, A, B, stride, samples)
+    return np.where(n > 1e-9, vals.mean(axis=-1), 0.0)
+
+
+def paf_samples(paf_xy: np.ndarray, A: np.ndarray, B: np.ndarray, stride: int = 8,
+                samples: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """``(vals (P, K, samples), length (P, K))``: ``PAF . u`` at the sample points of every segment ``A -> B``
+    and the segments' lengths in image pixels (see :func:`paf_scores`)."""
     A, B = np.asarray(A, dtype=np.float64).reshape(-1, 2), np.asarray(B, dtype=np.float64).reshape(-1, 2)
     h, w = paf_xy.shape[1:]
     v = B[None, :, :] - A[:, None, :]  # (P, K, 2)
@@ -105,7 +128,7 @@ def paf_scores(paf_xy: np.ndarray, A: np.ndarray, B: np.ndarray, stride: int = 8
     ix = np.minimum(np.maximum(np.rint((pts[..., 0] + 0.5) / stride - 0.5).astype(int), 0), w - 1)
     iy = np.minimum(np.maximum(np.rint((pts[..., 1] + 0.5) / stride - 0.5).astype(int), 0), h - 1)
     vals = paf_xy[0][iy, ix] * u[..., None, 0] + paf_xy[1][iy, ix] * u[..., None, 1]
-    return np.where(n > 1e-9, vals.mean(axis=-1), 0.0)
+    return vals, n
 
 
 def paf_score(paf_xy: np.ndarray, a: np.ndarray, b: np.ndarray, stride: int = 8, samples: int = 10) -> float:
@@ -131,7 +154,7 @@ def _chain(layout) -> list[tuple[int, int]]:
 
 def associate(heatmaps: np.ndarray, pafs: np.ndarray, locmaps: np.ndarray, K: np.ndarray, stride: int = 8,
               alpha_d: float = 0.3, paf_min: float = 0.05, layout: str = "PANOPTIC15", order: str = "depth",
-              refine: bool = True) -> list[Person3D]:
+              refine: bool = True, min_frac: float = 0.8, length_prior: bool = True) -> list[Person3D]:
     """Algorithm 1 on one frame's maps (``(N, h, w)``, ``(2 L, h, w)``, ``(3 N, h, w)``); see the module doc."""
     lay = get_layout(layout)
     N = lay.n_joints
@@ -142,6 +165,7 @@ def associate(heatmaps: np.ndarray, pafs: np.ndarray, locmaps: np.ndarray, K: np
     if order not in ("depth", "paf"):
         raise ValueError(f"order: expected 'depth' (the seed's priority) or 'paf' (OpenPose's), got {order!r}")
     Kinv = np.linalg.inv(np.asarray(K, dtype=np.float64))
+    H_img = hm.shape[1] * stride
     peaks = find_peaks(hm, alpha_d, stride)
     root = lay.index(ROOT)
     limb_index = {(p, c): i for i, (p, c) in enumerate((p, c) for c, p in lay.bones)}
@@ -165,8 +189,13 @@ def associate(heatmaps: np.ndarray, pafs: np.ndarray, locmaps: np.ndarray, K: np
         have = [qi for qi, q in enumerate(people) if q["conf"][p] > 0]
         if not have:
             continue
-        S = paf_scores(paf_xy, np.array([people[qi]["j2"][p] for qi in have]), peaks[c][:, :2], stride)
-        cands = [(float(S[a, k]), qi, k) for a, qi in enumerate(have) for k in np.flatnonzero(S[a] > paf_min)]
+        V, dist = paf_samples(paf_xy, np.array([people[qi]["j2"][p] for qi in have]), peaks[c][:, :2], stride)
+        S = V.mean(axis=-1)
+        if length_prior:  # OpenPose: long connections pay min(0.5 H / |d| - 1, 0)
+            S = S + np.minimum(0.5 * H_img / np.maximum(dist, 1e-9) - 1.0, 0.0)
+        ok = (S > paf_min) & (dist > 1e-9) & ((V > paf_min).mean(axis=-1) >= min_frac)
+        ai, ks = np.nonzero(ok)
+        cands = list(zip(S[ai, ks].tolist(), np.asarray(have)[ai].tolist(), ks.tolist()))
         if order == "depth":  # nearer people choose first, each its best free peak
             for qi in range(len(people)):
                 mine = sorted((t for t in cands if t[1] == qi), reverse=True)

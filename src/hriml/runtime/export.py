@@ -30,6 +30,9 @@ lengths other than the export example (B=2, T=t_in); beam models also run the Nu
 names the worst difference and where it is, and no file is written. Files go through temporary files in the
 target folder and ``os.replace``: sidecars first, the forecaster file last, so its presence means a complete,
 checked export; a failed export leaves what was there before untouched.
+
+:func:`log_export_to_mlflow` logs an export's files to its checkpoint's MLflow run; ``hriml-export`` uses it
+for the 3D pose CNN and action classifier exports too.
 """
 
 from __future__ import annotations
@@ -51,10 +54,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from hriml.runtime.predictor import (FORMAT_VERSION, META_PREFIX, beam_search_numpy, from_body_numpy,
-                                     make_session_options)
+from hriml.runtime.predictor import (
+    FORMAT_VERSION,
+    META_PREFIX,
+    beam_search_numpy,
+    from_body_numpy,
+    make_session_options,
+)
 
-__all__ = ["export_onnx", "ExportReport", "ParityError", "parity_poses", "default_export_path"]
+__all__ = ["export_onnx", "ExportReport", "ParityError", "parity_poses", "default_export_path",
+           "log_export_to_mlflow"]
 
 log = logging.getLogger("hriml.export")
 
@@ -489,7 +498,15 @@ def _run_id_of(ckpt: Path) -> str | None:
 
 def _log_to_mlflow(ckpt: Path, report: ExportReport) -> str | None:
     """Log the exported files to the checkpoint's MLflow run (``onnx/``); best effort, warns on failure."""
-    rid = _run_id_of(ckpt)
+    return log_export_to_mlflow(ckpt, report.files.values(), {"export/parity_max_abs_m": report.max_error,
+                                                              "export/nodes": float(report.nodes["forecaster"])})
+
+
+def log_export_to_mlflow(ckpt: str | Path, files, metrics: dict[str, float]) -> str | None:
+    """Log ``files`` as artifacts (``onnx/``) and ``metrics`` of an export to the MLflow run of the checkpoint
+    ``ckpt`` (the ``mlflow_run_id`` of ``<run>/metrics.json``, ``<run>`` the checkpoint's run folder); return
+    the run id, or ``None`` without one. Best effort: an unreachable store or a missing run warns."""
+    rid = _run_id_of(Path(ckpt))
     if not rid:
         return None
     try:
@@ -501,14 +518,14 @@ def _log_to_mlflow(ckpt: Path, report: ExportReport) -> str | None:
             uri = os.environ.get("MLFLOW_TRACKING_URI") or resolve_tracking_uri(None, Path.cwd())[0]
             client = MlflowClient(tracking_uri=uri)
             client.get_run(rid)
-            for p in report.files.values():
+            for p in files:
                 client.log_artifact(rid, str(p), "onnx")
-            client.log_metric(rid, "export/parity_max_abs_m", report.max_error)
-            client.log_metric(rid, "export/nodes", float(report.nodes["forecaster"]))
+            for k, v in metrics.items():
+                client.log_metric(rid, k, float(v))
         return rid
     except Exception as e:  # unreachable server, missing run, locked store: the export itself stands  # noqa: BLE001
         msg = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
         warnings.warn(f"export written, but not logged to MLflow run {rid}: {type(e).__name__}: {msg}",
-                      RuntimeWarning, stacklevel=2)
+                      RuntimeWarning, stacklevel=3)
         log.warning("export written, but not logged to MLflow run %s: %s", rid, msg)
         return None

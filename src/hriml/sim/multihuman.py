@@ -14,6 +14,22 @@ body follows the hand (:func:`hriml.data.guided.guided_poses`, a subject of the 
 robot perceives every joint at ``perception_hz`` with Gaussian noise ``perception_noise_m`` (a stand-in
 for the seed's monocular 3D pose estimator, issue 6).
 
+Perception hook (``run_task(perception=...)``): an object called at each perception tick as
+``perception(t, truth)`` with the true poses ``(P, 17, 3)`` (``INHARD17``, ``robot_base``) that returns a
+:class:`Percept`: the perceived joints ``(P', J, 3)`` (``robot_base``, any ``J``, NaN = missing), which of the
+perceived people are operators, and the stage timings (ms). It replaces ``truth + noise`` (the noise is still
+drawn and discarded, so the people's scripts draw the same random numbers as without the hook). In the
+collaboration tasks only the perceived non-operators are obstacles, **by the perception's own operator
+identification** (seed §3.4), not by the scripted roles; in the safety tasks every perceived person is one.
+When the task has scripted operators, a registration phase of ``registration_s`` seconds runs before
+``t = 0``: the operators hold a T-pose (both arms straight out sideways), everybody else rests, the robot
+stands still; these ticks feed the perception only (no metric counts them). Each perception tick of the task
+is recorded in ``TrialResult.ticks``: the perception's timings, ``control_ms`` (the robot's step on that
+tick: potential field, IK and MPC) and the end-to-end latency from frame to robot command
+``latency_ms = timings["total"] + control_ms``. A hook may have ``start(task=, roles=)``, called once before
+the first tick (the scripted roles, for its own bookkeeping). With ``perception=None`` (the default) nothing
+changes.
+
 Tasks (Fig. 1):
 
 ``safety_static`` / ``safety_dynamic`` (Fig. 1a, §5.6.3)
@@ -51,14 +67,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from hriml.data.guided import guided_poses, place_for
 from hriml.data.synthetic import make_subjects, minimum_jerk
 
-__all__ = ["SimulatedUR5", "HandScript", "TASKS", "run_task", "TrialResult"]
+__all__ = ["SimulatedUR5", "HandScript", "TASKS", "run_task", "TrialResult", "Percept", "t_pose"]
 
 TASKS = ("safety_static", "safety_dynamic", "autonomous", "operator_nonoperator", "multi_operator")
 
@@ -200,6 +216,33 @@ class TrialResult:
     seed: int
     metrics: dict
     seconds: float
+    ticks: list | None = None  # with a perception hook: one dict per perception tick (see the module doc)
+
+
+@dataclass
+class Percept:
+    """What a perception hook returns for one tick: ``joints (P', J, 3)`` (``robot_base``, NaN = missing),
+    ``operators (P',)`` bool (identified operators), ``timings`` ms per stage (``"total"``: frame to people)."""
+
+    joints: np.ndarray
+    operators: np.ndarray
+    timings: dict = field(default_factory=dict)
+
+
+_ARMS = ((5, 6, 7, -1.0), (8, 9, 10, 1.0))  # INHARD17 (shoulder, elbow, wrist, side: right -, left +)
+
+
+def t_pose(pose: np.ndarray, subject) -> np.ndarray:
+    """``pose (17, 3)`` (``INHARD17``, z up) with both arms straight out sideways at shoulder height (§3.4's
+    registration gesture): each elbow and wrist along the horizontal shoulder-to-shoulder line."""
+    out = np.array(pose, dtype=np.float64, copy=True)
+    lat = out[8] - out[5]
+    lat[2] = 0.0
+    lat /= max(float(np.linalg.norm(lat)), 1e-9)  # towards the left shoulder
+    for s, e, w, side in _ARMS:
+        out[e] = out[s] + side * subject.upper_arm * lat
+        out[w] = out[s] + side * subject.arm_length * lat
+    return out
 
 
 def _min_dist(ee: np.ndarray, joints: np.ndarray | None) -> float:
@@ -241,8 +284,12 @@ def _people(task: str, seed: int, rng, max_time_s: float) -> list[HandScript]:
 def run_task(task: str, seed: int = 0, n_blocks: int = 6, n_trajectories: int = 10, dt: float = 0.02,
              perception_hz: float = 10.0, perception_noise_m: float = 0.02, tau_d: float = 0.30,
              contact_m: float = 0.05, timeout_s: float = 20.0, max_time_s: float = 600.0,
-             reach_tol_m: float = 0.02) -> TrialResult:
-    """One trial of ``task`` (see :data:`TASKS`); metrics as in the module docstring."""
+             reach_tol_m: float = 0.02, perception=None, registration_s: float = 2.0) -> TrialResult:
+    """One trial of ``task`` (see :data:`TASKS`); metrics as in the module docstring.
+
+    ``perception``: ``None`` (truth + Gaussian noise) or a hook ``perception(t, truth) -> Percept``; with a hook,
+    ``registration_s`` seconds of T-pose registration first when the task has operators (module docstring).
+    """
     if task not in TASKS:
         raise ValueError(f"task {task!r}: expected one of {list(TASKS)}")
     rng = np.random.default_rng(np.random.SeedSequence([seed, TASKS.index(task)]))
@@ -275,13 +322,30 @@ def run_task(task: str, seed: int = 0, n_blocks: int = 6, n_trajectories: int = 
     if task == "multi_operator":
         presenter = ops[0]
         phase, ready_at = "wait_object", publish(presenter, 0.0)
+    ticks: list | None = None
+    if perception is not None:
+        ticks = []
+        if callable(getattr(perception, "start", None)):  # optional: the hook learns the cast (for its metrics)
+            perception.start(task=task, roles=[p.role for p in people])
+        if ops and registration_s > 0:  # the operators register by a T-pose before the task starts (§3.4)
+            for tr in np.arange(-float(registration_s), -1e-9, 1.0 / perception_hz):
+                pose = np.stack([t_pose(p.poses(tr), p.subject) if p.role == "operator" else p.poses(tr)
+                                 for p in people]).astype(np.float64)
+                ticks.append({"t": float(tr), "registration": True, **perception(float(tr), pose).timings})
     k = 0
     for k in range(steps):
         t = k * dt
+        tick = None
         if people and t >= next_percept - 1e-9:  # perception at perception_hz; truth for the metrics
             truth = np.stack([p.poses(t) for p in people]).astype(np.float64)
             perceived = truth + rng.normal(0.0, perception_noise_m, truth.shape)
-            if obstacle_rows is not None:  # in collaboration the operators are partners, not obstacles
+            if perception is not None:  # the hook replaces truth + noise (the noise drawn all the same)
+                pc = perception(t, truth)
+                perceived = np.asarray(pc.joints, dtype=np.float64)
+                if not task.startswith("safety"):  # only the non-operators it identified are obstacles
+                    perceived = perceived[~np.asarray(pc.operators, dtype=bool)]
+                tick = {"t": t, "registration": False, **pc.timings}
+            elif obstacle_rows is not None:  # in collaboration the operators are partners, not obstacles
                 perceived = perceived[obstacle_rows]
             next_percept = t + 1.0 / perception_hz
         if not task.startswith("safety"):
@@ -336,7 +400,14 @@ def run_task(task: str, seed: int = 0, n_blocks: int = 6, n_trajectories: int = 
             phase, ready_at, goal = "wait_object", publish(presenter, t), None
         if not task.startswith("safety") and delivered >= n_blocks:
             break
-        robot.step(ee if (waiting or goal is None) else goal, perceived)
+        if tick is None:
+            robot.step(ee if (waiting or goal is None) else goal, perceived)
+        else:  # frame -> people (the hook's total) -> robot command (this step)
+            c0 = time.perf_counter()
+            robot.step(ee if (waiting or goal is None) else goal, perceived)
+            tick["control_ms"] = 1e3 * (time.perf_counter() - c0)
+            tick["latency_ms"] = tick.get("total", 0.0) + tick["control_ms"]
+            ticks.append(tick)
         r_active[k], r_wait[k] = not (waiting or goal is None), waiting or goal is None
         ee = robot.ee
         for i, p in enumerate(people):
@@ -356,7 +427,7 @@ def run_task(task: str, seed: int = 0, n_blocks: int = 6, n_trajectories: int = 
                        i_del=float(interf[:n].mean()))
     metrics.update(solve_ms_mean=1e3 * robot.solve_s / max(robot.n_steps, 1),
                    unreachable_steps=robot.n_unreachable, not_converged_steps=robot.n_not_converged)
-    return TrialResult(task, seed, metrics, time.perf_counter() - wall0)
+    return TrialResult(task, seed, metrics, time.perf_counter() - wall0, ticks)
 
 
 # ------------------------------------------------------------------------------------------ Table V

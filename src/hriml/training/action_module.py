@@ -9,10 +9,19 @@ synthetic subjects (drawn with the seed) never appear in training. ``train_actio
   its *columns* sum to 100, so its columns are the true classes.)
 - ``action_classifier.pt``: ``{"kind", "state_dict", "hparams", "actions", "normalisation"}``, loadable with
   ``torch.load(path, weights_only=True)``; ``load_action_classifier`` rebuilds the network.
+
+``train_action_task`` is the run of ``hriml-train task=action`` (``conf/task/action.yaml``): ``train_action``
+into the run folder, plus ``metrics.json`` and, with ``logger.enabled``, one MLflow run (``MlflowClient``:
+parameters, the per-epoch training loss, the test metrics and the run folder's files).
+
+Hand-written: the data split, the confusion tables and the run's files; Lightning runs the training loop and
+MLflow stores the run.
 """
 
 from __future__ import annotations
 
+import json
+import logging
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -26,8 +35,10 @@ from hriml.data.actions import ACTIONS, make_action_dataset
 from hriml.files import atomic_write, atomic_write_text
 from hriml.models.action import ActionClassifier, features_2d
 
-__all__ = ["ActionModule", "train_action", "confusion_matrix", "identify_operators", "load_action_classifier",
-           "MODEL_KIND"]
+__all__ = ["ActionModule", "train_action", "train_action_task", "confusion_matrix", "identify_operators",
+           "load_action_classifier", "MODEL_KIND"]
+
+log = logging.getLogger("hriml.train")
 
 MODEL_KIND = "hriml.action_classifier/1"
 
@@ -53,6 +64,22 @@ class ActionModule(L.LightningModule):
 
     def configure_optimizers(self):
         return torch.optim.Adagrad(self.parameters(), lr=self.hparams.lr)
+
+
+class _EpochLog(L.Callback):
+    """Keeps the mean training loss of every epoch; logs a line every ``every`` epochs (0: never)."""
+
+    def __init__(self, every: int = 0):
+        self.every, self.losses = int(every), []
+        self.t0 = time.perf_counter()
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:
+        loss = trainer.callback_metrics.get("train/loss")
+        self.losses.append(float(loss) if loss is not None else float("nan"))
+        e = trainer.current_epoch + 1
+        if self.every and (e % self.every == 0 or e == trainer.max_epochs):
+            log.info("epoch %d/%d: train loss %.4f (%.1f s)", e, trainer.max_epochs, self.losses[-1],
+                     time.perf_counter() - self.t0)
 
 
 def confusion_matrix(y_true, y_pred, n_classes: int = len(ACTIONS)) -> np.ndarray:
@@ -112,11 +139,13 @@ def train_action(
     hidden=(256, 256, 128, 64),
     n_subjects: int = 16,
     test_subjects: int = 4,
+    log_every: int = 0,
 ) -> dict:
     """Generate the data, train with Lightning on the CPU, evaluate on held-out subjects.
 
     Returns ``{"accuracy", "per_class" (action -> %), "confusion" (counts, rows true), "train_time_s",
-    "n_train", "n_test", "test_subjects", "model" (the trained ActionClassifier), "out_dir"}``.
+    "n_train", "n_test", "test_subjects", "model" (the trained ActionClassifier), "out_dir", "losses" (mean
+    training loss per epoch)}``. ``log_every``: log a progress line every that many epochs (0: silent).
     """
     if not 0 < test_subjects < n_subjects:
         raise ValueError(f"train_action: test_subjects must be in 1..{n_subjects - 1}, got {test_subjects}")
@@ -132,8 +161,10 @@ def train_action(
     module = ActionModule(15, hidden, len(ACTIONS), lr)
     ds = TensorDataset(torch.from_numpy(feats[tr]), torch.from_numpy(y[tr]))
     loader = DataLoader(ds, batch_size=batch_size, shuffle=True, generator=torch.Generator().manual_seed(seed))
+    progress = _EpochLog(log_every)
     trainer = L.Trainer(max_epochs=epochs, accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False, deterministic=False)
+                        enable_progress_bar=False, enable_model_summary=False, deterministic=False,
+                        callbacks=[progress])
     t1 = time.perf_counter()
     trainer.fit(module, loader)
     t_train = time.perf_counter() - t1
@@ -146,6 +177,7 @@ def train_action(
         "accuracy": acc, "per_class": per_class, "confusion": C, "train_time_s": t_train, "data_time_s": t_data,
         "n_train": int(tr.sum()), "n_test": int(te.sum()),
         "test_subjects": [meta["subject_ids"][i] for i in test_ids], "model": net, "out_dir": None,
+        "losses": progress.losses,
     }  # fmt: skip
     if out_dir is not None:
         out = Path(out_dir)
@@ -162,6 +194,78 @@ def train_action(
         }, out / "action_classifier.pt")  # fmt: skip
         result["out_dir"] = str(out)
     return result
+
+
+def train_action_task(cfg, run_dir: Path) -> dict:
+    """``hriml-train task=action``: :func:`train_action` with ``cfg.action`` into ``run_dir``, then
+    ``metrics.json`` and (``cfg.logger.enabled``) an MLflow run; returns the metrics (``accuracy`` in %)."""
+    from omegaconf import OmegaConf
+
+    run_dir = Path(run_dir)
+    a = OmegaConf.to_container(cfg.action, resolve=True)
+    known = {"n_per_class", "epochs", "batch_size", "lr", "hidden", "n_subjects", "test_subjects", "log_every"}
+    unknown = sorted(set(a) - known)
+    if unknown:
+        raise ValueError(f"action: unknown keys {unknown}; expected some of {sorted(known)}")
+    a.setdefault("log_every", 10)
+    log.info("action classifier: %d samples per class, %d epochs, batch %d, Adagrad lr %g", a.get("n_per_class", 8000),
+             a.get("epochs", 100), a.get("batch_size", 512), a.get("lr", 3e-3))
+    r = train_action(**{**a, "hidden": tuple(a.get("hidden", (256, 256, 128, 64)))}, seed=int(cfg.seed),
+                     out_dir=run_dir)
+    metrics = {"task": "action", "seed": int(cfg.seed), "accuracy": r["accuracy"],
+               **{f"per_class/{k}": v for k, v in r["per_class"].items()}, "n_train": r["n_train"],
+               "n_test": r["n_test"], "train_time_s": r["train_time_s"], "data_time_s": r["data_time_s"],
+               "epochs": len(r["losses"]), "final_train_loss": r["losses"][-1] if r["losses"] else float("nan"),
+               "test_subjects": r["test_subjects"], "checkpoint": str(run_dir / "action_classifier.pt")}
+    atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+    log.info("action classifier: %.2f %% on the held-out subjects %s (%d samples); trained in %.1f s\n%s",
+             r["accuracy"], ", ".join(r["test_subjects"]), r["n_test"], r["train_time_s"],
+             (run_dir / "confusion.md").read_text().split("\n\n", 1)[-1])
+    if cfg.logger.get("enabled"):
+        rid = _log_action_mlflow(cfg, run_dir, metrics, r["losses"])
+        if rid:
+            metrics["mlflow_run_id"] = rid
+            atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+    return metrics
+
+
+def _log_action_mlflow(cfg, run_dir: Path, metrics: dict, losses: list[float]) -> str | None:
+    """One MLflow run: the flattened config, the loss per epoch, the test metrics, the run folder's files.
+    Best effort: an unreachable store warns and returns ``None`` (the files on disk stand)."""
+    from omegaconf import OmegaConf
+
+    try:
+        from mlflow.entities import Metric, Param
+        from mlflow.tracking import MlflowClient
+
+        from hriml.apps.train import _flatten
+        from hriml.training.tracking import ensure_experiment, resolve_tracking_uri, short_http_retries
+
+        with short_http_retries():
+            uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
+            exp = ensure_experiment(uri, cfg.logger.experiment_name, art)
+            client = MlflowClient(tracking_uri=uri)
+            rid = client.create_run(exp, run_name=cfg.logger.run_name).info.run_id
+            flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items()
+                    if k.startswith(("action.", "seed", "task."))}
+            now = int(time.time() * 1000)
+            client.log_batch(rid, params=[Param(k, str(v)[:500]) for k, v in flat.items()])
+            client.log_batch(rid, metrics=[Metric("train/loss", v, now, e) for e, v in enumerate(losses)
+                                           if np.isfinite(v)][:1000])
+            client.log_batch(rid, metrics=[Metric(f"test/{k}", float(v), now, 0) for k, v in metrics.items()
+                                           if isinstance(v, (int, float)) and not isinstance(v, bool)
+                                           and np.isfinite(v)])
+            for name in ("config.yaml", "metrics.json", "confusion.csv", "confusion.md", "action_classifier.pt"):
+                if (run_dir / name).is_file():
+                    client.log_artifact(rid, str(run_dir / name))
+            client.set_terminated(rid)
+        log.info("MLflow: %s (experiment %s, run %s)", uri, cfg.logger.experiment_name, rid)
+        return rid
+    except Exception as e:  # unreachable server or a locked store: the run folder stands  # noqa: BLE001
+        from hriml.training.tracking import warn_not_logged
+
+        warn_not_logged("action run", e)
+        return None
 
 
 def _label_name(v) -> str | None:

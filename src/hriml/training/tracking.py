@@ -75,3 +75,13 @@ class MlflowSweepSetup(Callback):
     def on_multirun_start(self, config, **kwargs) -> None:
         uri, art = resolve_tracking_uri(self.tracking_uri, self.root)
         ensure_experiment(uri, self.experiment_name, art)
+
+
+def warn_not_logged(what: str, e: BaseException) -> None:
+    """One ``RuntimeWarning`` "<what> written, but not logged to MLflow: <error>" (the files on disk stand),
+    pointing at the caller of the function that tried to log."""
+    import warnings
+
+    msg = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
+    warnings.warn(f"{what} written, but not logged to MLflow: {type(e).__name__}: {msg}", RuntimeWarning,
+                  stacklevel=3)

@@ -1,0 +1,557 @@
+"""Training and evaluating the multi-person 3D pose CNN (seed 002 §3.3, §5.1): ``hriml-train task=pose3d``.
+
+- :class:`SceneFrames` / :class:`Pose3DDataModule`: rendered synthetic scenes (:mod:`hriml.data.scenes`),
+  1-4 people each, split by scene seed (train, val and test scenes never share a seed, so they differ in
+  people, bodies, placements and motion). Images (depth, thermal) are rendered once at ``setup`` and kept as
+  float16; the targets (:func:`hriml.data.pose3d_targets.encode_targets`, 3 ms a frame) are encoded when a
+  frame is drawn.
+- :class:`Pose3DModule`: :class:`~hriml.models.pose3d.Pose3DNet` under the loss of Eq. 6
+  (:func:`~hriml.models.pose3d.pose3d_loss`, weights ``w_2d``, ``w_loc``, ``w_sup``), Adam with cosine decay.
+  Validation: the loss, and the MPJPE of Algorithm 1 on the network's maps (``val/mpjpe_mm``), which picks
+  the best checkpoint.
+- :func:`evaluate_pose3d`: every test frame through the network and the association, in both orders
+  (``depth``: the seed's priority; ``paf``: OpenPose's), predicted people matched to the true ones
+  (Hungarian, on the mean pixel distance of their joints; a pair further than ``match_px`` apart is no
+  match). Per true person: matched or not, MPJPE (mm, camera frame, all 15 joints, visible or not),
+  root-relative MPJPE (neck aligned), and the MPJPE of its visible and of its hidden joints.
+- :func:`train_pose3d`: the whole run of ``hriml-train task=pose3d``; :func:`report_pose3d` its tables and
+  figures (re-run on a finished run with ``python -m hriml.training.pose3d_module <run>``);
+  :func:`load_pose3d_net` rebuilds the network from a checkpoint (``torch.load(weights_only=True)``).
+
+Hand-written: the data module and the evaluation protocol (matching, occlusion split) are this project's;
+the assignment is scipy's ``linear_sum_assignment``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import pandas as pd
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from hriml.data.pose3d_targets import encode_targets
+from hriml.data.scenes import OCCLUSION_BINS, SceneCamera, make_scene_sequence, occlusion_level, render
+from hriml.models.pose3d import Pose3DNet, limbs_of, pose3d_loss
+
+__all__ = ["MODEL_KIND", "SceneFrames", "Pose3DDataModule", "Pose3DModule", "evaluate_pose3d", "match_people",
+           "summarise", "order_comparison", "train_pose3d", "report_pose3d", "load_pose3d_net", "occlusion_bin"]
+
+log = logging.getLogger("hriml.train")
+
+MODEL_KIND = "hriml.pose3d/1"
+_SPLIT_OFFSET = {"train": 0, "val": 500_000, "test": 900_000}  # scene seeds of each split never overlap
+
+
+def occlusion_bin(level: float) -> str:
+    """The :data:`~hriml.data.scenes.OCCLUSION_BINS` name of an occlusion level (share of hidden joints)."""
+    for name, (lo, hi) in OCCLUSION_BINS.items():
+        if lo < level <= hi:
+            return name
+    return "none"
+
+
+class SceneFrames(Dataset):
+    """Rendered frames of ``n_scenes`` synthetic scenes: ``(image (C, H, W) float32, targets dict)``.
+
+    Scene ``i`` has ``people[i % len(people)]`` people and scene seed ``seed + offset + i``; its frames are
+    ``frames_per_scene`` frames at ``fps`` (one every ``1 / fps`` s). ``channels``: ``depth`` (metres) and/or
+    ``thermal``. ``frames[k]`` also keeps the ground truth (``joints_2d``, ``joints_3d``, ``visible``).
+    """
+
+    def __init__(self, n_scenes: int, frames_per_scene: int = 8, fps: float = 2.0, people=(1, 2, 3, 4),
+                 seed: int = 0, split: str = "train", channels=("depth", "thermal"), camera: SceneCamera | None = None,
+                 progress: bool = False):
+        if n_scenes < 1 or frames_per_scene < 1:
+            raise ValueError(f"SceneFrames: n_scenes and frames_per_scene must be >= 1, got {n_scenes}, "
+                             f"{frames_per_scene}")
+        people = [int(p) for p in people]
+        if not people or any(not 1 <= p <= 4 for p in people):
+            raise ValueError(f"SceneFrames: people must be counts in 1..4, got {people}")
+        bad = [c for c in channels if c not in ("depth", "thermal")]
+        if bad or not channels:
+            raise ValueError(f"SceneFrames: channels must be a non-empty subset of [depth, thermal], got "
+                             f"{list(channels)}")
+        if split not in _SPLIT_OFFSET:
+            raise ValueError(f"SceneFrames: split must be one of {list(_SPLIT_OFFSET)}, got {split!r}")
+        self.channels = tuple(channels)
+        self.camera = camera or SceneCamera.default()
+        W, H = self.camera.image_size
+        self.map_hw = Pose3DNet.map_size(H, W)
+        self.limbs = limbs_of()
+        self.images, self.frames = [], []
+        t0 = time.perf_counter()
+        for i in range(n_scenes):
+            n = people[i % len(people)]
+            sseed = seed + _SPLIT_OFFSET[split] + i
+            sc = make_scene_sequence(n, frames_per_scene / fps, fps=fps, seed=sseed, camera=self.camera)
+            for k in range(min(frames_per_scene, sc.n_frames)):
+                r = render(sc, k)
+                self.images.append(np.stack([r[c] for c in self.channels]).astype(np.float16))
+                self.frames.append({"scene": i, "frame": k, "n_people": n, "joints_2d": r["joints_2d"],
+                                    "joints_3d": r["joints_3d"], "visible": r["visible"]})
+            if progress and (i + 1) % max(1, n_scenes // 5) == 0:
+                log.info("rendering %s scenes: %d / %d (%.0f s)", split, i + 1, n_scenes, time.perf_counter() - t0)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def targets(self, k: int) -> dict:
+        f = self.frames[k]
+        return encode_targets(f["joints_2d"], f["joints_3d"], f["visible"], self.limbs, self.map_hw)
+
+    def __getitem__(self, k: int):
+        t = self.targets(k)
+        return torch.from_numpy(self.images[k].astype(np.float32)), {n: torch.from_numpy(v) for n, v in t.items()}
+
+
+class Pose3DDataModule(L.LightningDataModule):
+    """Train / val / test :class:`SceneFrames` (see the module doc); ``batch_size`` frames a step."""
+
+    def __init__(self, train_scenes: int = 240, val_scenes: int = 12, test_scenes: int = 48,
+                 frames_per_scene: int = 8, fps: float = 2.0, people=(1, 2, 3, 4), seed: int = 0,
+                 batch_size: int = 8, channels=("depth", "thermal")):
+        super().__init__()
+        self.kw = {"frames_per_scene": frames_per_scene, "fps": fps, "people": tuple(people), "seed": seed,
+                   "channels": tuple(channels)}
+        self.n = {"train": train_scenes, "val": val_scenes, "test": test_scenes}
+        self.batch_size = int(batch_size)
+        self._sets: dict[str, SceneFrames] = {}
+
+    def dataset(self, split: str) -> SceneFrames:
+        if split not in self._sets:
+            self._sets[split] = SceneFrames(self.n[split], split=split, progress=True, **self.kw)
+        return self._sets[split]
+
+    def setup(self, stage: str | None = None) -> None:
+        if stage in (None, "fit"):
+            self.dataset("train"), self.dataset("val")
+
+    def train_dataloader(self):
+        return DataLoader(self.dataset("train"), batch_size=self.batch_size, shuffle=True, drop_last=True,
+                          generator=torch.Generator().manual_seed(int(self.kw["seed"])))
+
+    def val_dataloader(self):
+        return DataLoader(self.dataset("val"), batch_size=self.batch_size, shuffle=False)
+
+
+class Pose3DModule(L.LightningModule):
+    """:class:`Pose3DNet` trained with Eq. 6; ``val/mpjpe_mm`` = MPJPE of Algorithm 1 on the val frames."""
+
+    def __init__(self, net: dict | None = None, w_2d: float = 1.0, w_loc: float = 1.0, w_sup: float = 0.1,
+                 lr: float = 1e-3, weight_decay: float = 0.0, scheduler: str = "cosine",
+                 K: list | None = None, kind: str = MODEL_KIND):
+        super().__init__()
+        if kind != MODEL_KIND:
+            raise ValueError(f"Pose3DModule: kind must be {MODEL_KIND!r}, got {kind!r}")
+        if scheduler not in ("cosine", "none"):
+            raise ValueError(f"optim.scheduler must be cosine or none, got {scheduler!r}")
+        self.save_hyperparameters()
+        self.net = Pose3DNet(**(net or {}))
+        self._val: list = []
+
+    def forward(self, image):
+        return self.net(image)
+
+    def training_step(self, batch, batch_idx):
+        image, target = batch
+        loss = pose3d_loss(self.net(image), target, self.hparams.w_2d, self.hparams.w_loc, self.hparams.w_sup,
+                           loc_mask=target["loc_mask"])
+        for k in ("l2d", "loc", "sup"):
+            self.log(f"train/{k}", loss[k], on_step=True, on_epoch=False)
+        self.log("train/loss", loss["total"], on_step=True, on_epoch=False, prog_bar=True)
+        return loss["total"]
+
+    def validation_step(self, batch, batch_idx):
+        image, target = batch
+        outs = self.net(image)
+        loss = pose3d_loss(outs, target, self.hparams.w_2d, self.hparams.w_loc, self.hparams.w_sup,
+                           loc_mask=target["loc_mask"])
+        self.log("val/loss", loss["total"], on_step=False, on_epoch=True, batch_size=image.shape[0])
+        last = {k: v.detach().cpu().numpy() for k, v in outs[-1].items()}
+        self._val.append(last)
+
+    def on_validation_epoch_end(self) -> None:
+        dm = self.trainer.datamodule if self.trainer is not None else None
+        if dm is None or not self._val or self.hparams.K is None:
+            self._val.clear()
+            return
+        maps = {k: np.concatenate([v[k] for v in self._val]) for k in self._val[0]}
+        self._val.clear()
+        ds = dm.dataset("val")
+        rec = _records_from_maps(maps, ds.frames[: len(maps["heatmaps"])], np.asarray(self.hparams.K), ("depth",))
+        found = rec[rec["matched"]]
+        mpjpe = float(found["mpjpe_mm"].mean()) if len(found) else 1e4
+        self.log("val/mpjpe_mm", mpjpe, on_epoch=True)
+        self.log("val/detected", float(rec["matched"].mean()) if len(rec) else 0.0, on_epoch=True)
+
+    def configure_optimizers(self):
+        opt = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        steps = self.trainer.max_steps if self.trainer is not None else None
+        if self.hparams.scheduler == "none" or not steps or steps <= 0:
+            return opt
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=steps)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+
+
+# ------------------------------------------------------------------------------------------ evaluation
+def match_people(true_2d: np.ndarray, true_ok: np.ndarray, pred_2d: np.ndarray, pred_ok: np.ndarray,
+                 match_px: float = 20.0) -> list[tuple[int, int]]:
+    """Pairs ``(true person, predicted person)``: Hungarian assignment (scipy) on the mean pixel distance over
+    the joints both have (``true_ok``: inside the image; ``pred_ok``: detected); pairs sharing no joint or
+    further than ``match_px`` apart are dropped."""
+    from scipy.optimize import linear_sum_assignment
+
+    P, Q = len(true_2d), len(pred_2d)
+    if P == 0 or Q == 0:
+        return []
+    C = np.full((P, Q), 1e6)
+    for i in range(P):
+        for j in range(Q):
+            both = true_ok[i] & pred_ok[j]
+            if both.any():
+                C[i, j] = float(np.linalg.norm(true_2d[i, both] - pred_2d[j, both], axis=-1).mean())
+    rows, cols = linear_sum_assignment(C)
+    return [(int(i), int(j)) for i, j in zip(rows, cols) if C[i, j] <= match_px]
+
+
+def _records_from_maps(maps: dict, frames: list[dict], K: np.ndarray, orders=("depth", "paf"),
+                       match_px: float = 20.0, root: int = 1, timings: list | None = None) -> pd.DataFrame:
+    from hriml.perception.pose3d_inference import associate
+
+    rows = []
+    for k, f in enumerate(frames):
+        j2, j3, vis = f["joints_2d"], f["joints_3d"], f["visible"]
+        inside = np.isfinite(j2).all(-1)
+        levels = occlusion_level(vis)
+        for order in orders:
+            t0 = time.perf_counter()
+            people = associate(maps["heatmaps"][k], maps["pafs"][k], maps["locmaps"][k], K, order=order)
+            if timings is not None:
+                timings.append({"order": order, "n_people": f["n_people"], "ms": 1e3 * (time.perf_counter() - t0)})
+            p2 = np.array([q.joints_2d for q in people]).reshape(-1, j2.shape[1], 2)
+            pok = np.array([q.detected for q in people]).reshape(-1, j2.shape[1])
+            pairs = dict(match_people(j2, inside, p2, pok, match_px))
+            for i in range(len(j2)):
+                row = {"scene": f["scene"], "frame": f["frame"], "n_people": f["n_people"], "person": i,
+                       "order": order, "occlusion": float(levels[i]), "occlusion_bin": occlusion_bin(levels[i]),
+                       "found_people": len(people), "matched": i in pairs}
+                if i in pairs:
+                    q = people[pairs[i]]
+                    err = 1e3 * np.linalg.norm(q.joints_3d - j3[i], axis=-1)
+                    rel = 1e3 * np.linalg.norm((q.joints_3d - q.joints_3d[root]) - (j3[i] - j3[i, root]), axis=-1)
+                    row.update(mpjpe_mm=float(err.mean()), mpjpe_rel_mm=float(rel.mean()),
+                               mpjpe_visible_mm=float(err[vis[i]].mean()) if vis[i].any() else np.nan,
+                               mpjpe_hidden_mm=float(err[~vis[i]].mean()) if (~vis[i]).any() else np.nan,
+                               joints_detected=int(q.detected.sum()))
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+@torch.no_grad()
+def evaluate_pose3d(net: Pose3DNet, dataset: SceneFrames, orders=("depth", "paf"), batch_size: int = 8,
+                    match_px: float = 20.0) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``(records, timings)``: one row per true person, frame and association order (see the module doc);
+    and the association time per frame and order (ms)."""
+    net = net.eval()
+    K = dataset.camera.intrinsics.K
+    recs, timings = [], []
+    for s in range(0, len(dataset), batch_size):
+        idx = range(s, min(s + batch_size, len(dataset)))
+        x = torch.from_numpy(np.stack([dataset.images[k].astype(np.float32) for k in idx]))
+        o = net.predict(x)
+        maps = {k: v.numpy() for k, v in o.items()}
+        recs.append(_records_from_maps(maps, [dataset.frames[k] for k in idx], K, orders, match_px, timings=timings))
+    return pd.concat(recs, ignore_index=True), pd.DataFrame(timings)
+
+
+def summarise(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Tables ``overall``, ``by_occlusion``, ``by_people`` (per order): detected share, MPJPE (mm, matched
+    people), root-relative MPJPE, MPJPE of visible / hidden joints, people counted."""
+
+    def agg(g):
+        m = g[g["matched"]]
+        return pd.Series({"people": len(g), "detected_pct": 100.0 * g["matched"].mean(),
+                          "mpjpe_mm": m["mpjpe_mm"].mean() if len(m) else np.nan,
+                          "mpjpe_rel_mm": m["mpjpe_rel_mm"].mean() if len(m) else np.nan,
+                          "mpjpe_visible_mm": m["mpjpe_visible_mm"].mean() if len(m) else np.nan,
+                          "mpjpe_hidden_mm": m["mpjpe_hidden_mm"].mean() if len(m) else np.nan})
+
+    bins = list(OCCLUSION_BINS)
+    out = {"overall": records.groupby("order", sort=False).apply(agg, include_groups=False).reset_index()}
+    occ = records.groupby(["order", "occlusion_bin"], sort=False).apply(agg, include_groups=False).reset_index()
+    occ["occlusion_bin"] = pd.Categorical(occ["occlusion_bin"], bins, ordered=True)
+    out["by_occlusion"] = occ.sort_values(["order", "occlusion_bin"]).reset_index(drop=True)
+    out["by_people"] = (records.groupby(["order", "n_people"], sort=False).apply(agg, include_groups=False)
+                        .reset_index().sort_values(["order", "n_people"]).reset_index(drop=True))
+    return out
+
+
+def order_comparison(records: pd.DataFrame) -> pd.DataFrame:
+    """Depth priority vs PAF order side by side, per occlusion level: detected %, MPJPE and their differences."""
+    occ = summarise(records)["by_occlusion"]
+    allr = summarise(records)["overall"].assign(occlusion_bin="all")
+    t = pd.concat([occ, allr], ignore_index=True)
+    wide = t.pivot_table(index="occlusion_bin", columns="order", values=["people", "detected_pct", "mpjpe_mm"],
+                         observed=False)
+    rows = []
+    for b in [*OCCLUSION_BINS, "all"]:
+        if b not in wide.index:
+            continue
+        r = wide.loc[b]
+        d = {"occlusion": b, "people": int(r[("people", "depth")]) if ("people", "depth") in r else 0}
+        for o in ("depth", "paf"):
+            d[f"detected_pct_{o}"] = r.get(("detected_pct", o), np.nan)
+            d[f"mpjpe_mm_{o}"] = r.get(("mpjpe_mm", o), np.nan)
+        d["mpjpe_gain_mm"] = d["mpjpe_mm_paf"] - d["mpjpe_mm_depth"]
+        rows.append(d)
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------------------ checkpoints
+def load_pose3d_net(path) -> Pose3DNet:
+    """The :class:`Pose3DNet` of a ``hriml-train task=pose3d`` checkpoint (``weights_only=True``), eval mode."""
+    from hriml.training.checkpoint import load_checkpoint
+
+    ckpt = load_checkpoint(path)
+    hp = ckpt.get("hyper_parameters") or {}
+    if hp.get("kind") != MODEL_KIND:
+        raise ValueError(f"ckpt={path}: expected an hriml 3D pose CNN checkpoint (kind {MODEL_KIND!r}), found kind "
+                         f"{hp.get('kind')!r}")
+    net = Pose3DNet(**(hp.get("net") or {}))
+    state = {k[4:]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
+    try:
+        net.load_state_dict(state)
+    except RuntimeError as e:
+        raise ValueError(f"ckpt={path}: weights do not fit the network its config describes ({str(e)[:300]})") from None
+    return net.eval()
+
+
+# ------------------------------------------------------------------------------------------ the run
+def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3DNet, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hriml.files import atomic_write
+    from hriml.perception.pose3d_inference import associate
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    occ = tables["by_occlusion"]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    bins = [b for b in OCCLUSION_BINS if b in set(occ["occlusion_bin"].astype(str))]
+    x = np.arange(len(bins))
+    for i, o in enumerate(("depth", "paf")):
+        g = occ[occ["order"] == o].set_index(occ[occ["order"] == o]["occlusion_bin"].astype(str)).reindex(bins)
+        if g["people"].isna().all():
+            continue
+        ax[0].bar(x + (i - 0.5) * 0.38, g["mpjpe_mm"], 0.38, label=f"{o} order")
+        ax[1].bar(x + (i - 0.5) * 0.38, g["detected_pct"], 0.38, label=f"{o} order")
+    for a, t in zip(ax, ("MPJPE of detected people (mm)", "people detected (%)")):
+        a.set_xticks(x, bins)
+        a.set_xlabel("occlusion level (share of joints hidden)")
+        a.set_title(t)
+        a.legend()
+    fig.tight_layout()
+    p = out / "mpjpe_by_occlusion.png"
+    atomic_write(p, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+    paths.append(p)
+
+    # one test frame with the most people: the input and the recovered skeletons over it
+    k = max(range(len(dataset)), key=lambda i: (dataset.frames[i]["n_people"], -i))
+    img = dataset.images[k].astype(np.float32)
+    with torch.no_grad():
+        o = net.predict(torch.from_numpy(img[None]))
+    people = associate(o["heatmaps"][0].numpy(), o["pafs"][0].numpy(), o["locmaps"][0].numpy(),
+                       dataset.camera.intrinsics.K)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.4))
+    ax[0].imshow(img[0], cmap="viridis")
+    ax[0].set_title("depth input (m)")
+    ax[1].imshow(img[-1], cmap="inferno")
+    ax[1].set_title(f"thermal input; {len(people)} people found (truth {dataset.frames[k]['n_people']})")
+    limbs = limbs_of()
+    f = dataset.frames[k]
+    for q in people:
+        for a_, b_ in limbs:
+            if q.detected[a_] and q.detected[b_]:
+                ax[1].plot(q.joints_2d[[a_, b_], 0], q.joints_2d[[a_, b_], 1], "-", color="cyan", lw=1.5)
+    for i in range(len(f["joints_2d"])):
+        ax[1].plot(f["joints_2d"][i, :, 0], f["joints_2d"][i, :, 1], ".", color="white", ms=3)
+    for a in ax:
+        a.axis("off")
+    fig.tight_layout()
+    p = out / "example_frame.png"
+    atomic_write(p, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+    paths.append(p)
+    return paths
+
+
+def _check_keys(tc: dict) -> None:
+    """One clear error for an unknown key of the ``pose3d`` config (a ``+key=`` override gets past Hydra)."""
+    import inspect
+
+    blocks = {"data": Pose3DDataModule.__init__, "net": Pose3DNet.__init__, "loss": None, "optim": None,
+              "evaluate": None}
+    allowed = {"loss": {"w_2d", "w_loc", "w_sup"}, "optim": {"lr", "weight_decay", "scheduler"},
+               "evaluate": {"match_px", "figures"}}
+    for name, fn in blocks.items():
+        ok = allowed.get(name) or set(inspect.signature(fn).parameters) - {"self", "seed", "in_channels"}
+        given = tc.get(name)
+        if not isinstance(given, dict):
+            raise ValueError(f"pose3d.{name}: expected a mapping of {sorted(ok)}, got {given!r}")
+        bad = sorted(set(given) - ok)
+        if bad:
+            raise ValueError(f"pose3d.{name}: unknown keys {bad}; expected some of {sorted(ok)}")
+    extra = sorted(set(tc) - set(blocks))
+    if extra:
+        raise ValueError(f"pose3d: unknown keys {extra}; expected {sorted(blocks)}")
+
+
+def train_pose3d(cfg, run_dir: Path) -> dict:
+    """``hriml-train task=pose3d``: train, keep the best checkpoint on ``val/mpjpe_mm``, then
+    :func:`report_pose3d` on the test scenes (its files in ``run_dir``, and the metrics to the MLflow run)."""
+    from omegaconf import OmegaConf
+
+    from hriml.apps.train import _flatten, _resume_path, lightning_trainer
+
+    tc = OmegaConf.to_container(cfg.pose3d, resolve=True)
+    _check_keys(tc)
+    data = dict(tc["data"])
+    t0 = time.perf_counter()
+    dm = Pose3DDataModule(**data, seed=int(cfg.seed))
+    dm.setup("fit")
+    K = dm.dataset("train").camera.intrinsics.K
+    net_kw = dict(tc["net"])
+    net_kw["in_channels"] = len(data.get("channels", ("depth", "thermal")))
+    module = Pose3DModule(net=net_kw, K=K.tolist(), **tc["loss"], **tc["optim"])
+    n_params = sum(p.numel() for p in module.net.parameters())
+    log.info("data: %d train / %d val frames (%d / %d scenes of %s people) in %.0f s; Pose3DNet: %d parameters",
+             len(dm.dataset("train")), len(dm.dataset("val")), dm.n["train"], dm.n["val"], list(dm.kw["people"]),
+             time.perf_counter() - t0, n_params)
+    trainer, mlf, callbacks = lightning_trainer(cfg, run_dir)
+    if mlf is not None:
+        flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items() if k != "hydra"}
+        mlf.log_hyperparams({**flat, "n_params": n_params})
+    t_fit = time.perf_counter()
+    trainer.fit(module, datamodule=dm, ckpt_path=_resume_path(cfg, run_dir), weights_only=True)
+    fit_s = time.perf_counter() - t_fit
+    ckpt_cb = next(c for c in callbacks if hasattr(c, "best_model_path"))
+    best = ckpt_cb.best_model_path or str(run_dir / "checkpoints" / "last.ckpt")
+    extra = {"seed": int(cfg.seed), "n_params": n_params, "fit_seconds": fit_s, "steps": int(trainer.global_step)}
+    metrics = report_pose3d(best, run_dir, data, tc["evaluate"], extra, test=dm.dataset("test"))
+    if mlf is not None:
+        client, rid = mlf.experiment, mlf.run_id
+        for k, v in metrics.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v):
+                client.log_metric(rid, f"test/{k}", float(v))
+        for p in sorted(run_dir.glob("*.md")) + sorted(run_dir.glob("*.csv")) + [run_dir / "metrics.json",
+                                                                                run_dir / "config.yaml"]:
+            if p.is_file():
+                client.log_artifact(rid, str(p))
+        for p in sorted((run_dir / "figures").glob("*.png")):
+            client.log_artifact(rid, str(p), "figures")
+        for p in sorted((run_dir / "checkpoints").glob("*.ckpt")):
+            client.log_artifact(rid, str(p), "checkpoints")
+        metrics["mlflow_run_id"] = rid
+        from hriml.files import atomic_write_text
+
+        atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+    return metrics
+
+
+def report_pose3d(ckpt, out: Path, data: dict, evaluate: dict, extra: dict | None = None,
+                  test: SceneFrames | None = None) -> dict:
+    """Evaluate checkpoint ``ckpt`` on the test scenes of ``data`` (the ``pose3d.data`` config; ``test``: the
+    already rendered set) and write ``metrics.json``, ``summary.{csv,md}``, ``by_occlusion.*``,
+    ``by_people.*``, ``order_comparison.*``, ``association_time.*``, ``records.csv`` and ``figures/`` into
+    ``out``. Returns the metrics. Re-run on a finished run: ``python -m hriml.training.pose3d_module <run>``."""
+    from hriml.files import atomic_write_text
+    from hriml.sim.report import write_table
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    net = load_pose3d_net(ckpt)
+    if test is None:
+        keys = ("frames_per_scene", "fps", "people", "seed", "channels")
+        test = SceneFrames(int(data["test_scenes"]), split="test", progress=True,
+                           **{k: data[k] for k in keys if k in data})
+    log.info("evaluating %s on %d test frames", Path(str(ckpt)).name, len(test))
+    t_ev = time.perf_counter()
+    match_px = float(evaluate.get("match_px", 20.0))
+    records, timings = evaluate_pose3d(net, test, match_px=match_px)
+    eval_s = time.perf_counter() - t_ev
+    atomic_write_text(out / "records.csv", records.to_csv(index=False))
+    tables = summarise(records)
+    extra = dict(extra or {})
+    n_scenes = len({f["scene"] for f in test.frames})
+    steps = f" after {extra['steps']} steps ({extra['fit_seconds'] / 60:.1f} min)" if "steps" in extra else ""
+    notes = [f"{len(test)} test frames of {n_scenes} scenes (1-4 people, seeds disjoint from training); "
+             f"checkpoint {Path(str(ckpt)).name}{steps}",
+             "MPJPE: mean 3D joint error (mm, camera frame, all 15 joints, visible or hidden) of the true people "
+             f"matched to a found person (mean joint pixel distance <= {match_px:g} px); detected_pct: share of "
+             "true people matched; rel: neck aligned",
+             "order depth = Algorithm 1's priority by root depth (the seed); order paf = OpenPose's PAF-score order",
+             f"command: hriml-train task=pose3d (config in {out / 'config.yaml'}); re-evaluate: "
+             f"python -m hriml.training.pose3d_module {out}"]
+    write_table(tables["overall"], out, "summary", "3D pose CNN on the synthetic test scenes", notes)
+    write_table(tables["by_occlusion"], out, "by_occlusion", "By occlusion level of the person", notes[:3])
+    write_table(tables["by_people"], out, "by_people", "By number of people in the frame", notes[:3])
+    write_table(order_comparison(records), out, "order_comparison",
+                "Association order: depth priority (seed) vs PAF score",
+                notes[:3] + ["mpjpe_gain_mm = MPJPE(paf) - MPJPE(depth): positive where the seed's order is better"])
+    tim = timings.groupby(["order", "n_people"])["ms"].median().unstack(0).reset_index()
+    write_table(tim, out, "association_time", "Association time on the network's maps (ms per frame, median)",
+                ["one Python process, NumPy + SciPy; the frame's maps from the trained network"])
+    d = tables["overall"].set_index("order")
+    metrics = {"task": "pose3d", **extra, "eval_seconds": eval_s, "best_checkpoint": str(ckpt),
+               "test_frames": len(test)}
+    for o in d.index:
+        for c in ("detected_pct", "mpjpe_mm", "mpjpe_rel_mm", "mpjpe_visible_mm", "mpjpe_hidden_mm"):
+            metrics[f"{o}/{c}"] = float(d.loc[o, c])
+    for o, g in timings.groupby("order"):
+        metrics[f"{o}/association_ms_median"] = float(g["ms"].median())
+    if evaluate.get("figures", True):
+        _plot(tables, records, test, net, out / "figures")
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, default=float))
+    log.info("test scenes:\n%s\n\n%s", (out / "summary.md").read_text().split("\n\n", 1)[-1],
+             (out / "order_comparison.md").read_text().split("\n\n", 1)[-1])
+    return metrics
+
+
+def main(argv=None) -> int:
+    """``python -m hriml.training.pose3d_module <run> [--ckpt best.ckpt]``: re-evaluate a finished
+    ``task=pose3d`` run (its ``config.yaml``) with the current association code; rewrites its tables."""
+    import argparse
+
+    from omegaconf import OmegaConf
+
+    ap = argparse.ArgumentParser(prog="python -m hriml.training.pose3d_module", description=main.__doc__)
+    ap.add_argument("run", type=Path, help="a hriml-train task=pose3d run folder")
+    ap.add_argument("--ckpt", type=Path, default=None, help="default: <run>/checkpoints/best.ckpt")
+    a = ap.parse_args(argv)
+    cfg_path = a.run / "config.yaml"
+    if not cfg_path.is_file():
+        ap.error(f"{a.run}: no config.yaml (expected a hriml-train task=pose3d run folder)")
+    cfg = OmegaConf.load(cfg_path)
+    if (cfg.get("task") or {}).get("name") != "pose3d":
+        ap.error(f"{cfg_path}: not a task=pose3d run")
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    tc = OmegaConf.to_container(cfg.pose3d, resolve=True)
+    old = json.loads((a.run / "metrics.json").read_text()) if (a.run / "metrics.json").is_file() else {}
+    extra = {k: old[k] for k in ("seed", "n_params", "fit_seconds", "steps", "mlflow_run_id") if k in old}
+    report_pose3d(a.ckpt or a.run / "checkpoints" / "best.ckpt", a.run, {**tc["data"], "seed": int(cfg.seed)},
+                  tc["evaluate"], extra)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
