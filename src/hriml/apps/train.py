@@ -163,18 +163,32 @@ def train_forecast(cfg: DictConfig) -> dict:
     log.info("trained %d steps in %.0fs; %s split:\n%s", trainer.global_step, fit_s, split,
              (run_dir / "summary.md").read_text().split("\n\n", 1)[-1])
     if mlf is not None:
-        client, rid = mlf.experiment, mlf.run_id
-        for k, v in metrics.items():
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                client.log_metric(rid, f"test/{k}", float(v))
-        for p in ["config.yaml", "metrics.json", "metrics.csv", "summary.md", "summary.csv"]:
-            client.log_artifact(rid, str(run_dir / p))
-        for p in figures:
-            client.log_artifact(rid, str(p), "figures")
-        for p in sorted((run_dir / "checkpoints").glob("*.ckpt")):
-            client.log_artifact(rid, str(p), "checkpoints")
-        metrics["mlflow_run_id"] = rid
-        atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+        files = [run_dir / p for p in ["config.yaml", "metrics.json", "metrics.csv", "summary.md", "summary.csv"]]
+        metrics = log_run_to_mlflow(mlf, run_dir, metrics, files, figures)
+    return metrics
+
+
+def log_run_to_mlflow(mlf, run_dir: Path, metrics: dict, files, figures) -> dict:
+    """The finished run to its MLflow run: finite numeric ``metrics`` as ``test/<key>``, ``files`` (those that
+    exist), ``figures`` under ``figures/``, the checkpoints under ``checkpoints/``; ``mlflow_run_id`` is added
+    to ``metrics`` and ``<run_dir>/metrics.json`` rewritten. Returns the metrics."""
+    import math
+
+    from hriml.files import atomic_write_text
+
+    client, rid = mlf.experiment, mlf.run_id
+    for k, v in metrics.items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            client.log_metric(rid, f"test/{k}", float(v))
+    for p in files:
+        if Path(p).is_file():
+            client.log_artifact(rid, str(p))
+    for p in figures:
+        client.log_artifact(rid, str(p), "figures")
+    for p in sorted((run_dir / "checkpoints").glob("*.ckpt")):
+        client.log_artifact(rid, str(p), "checkpoints")
+    metrics["mlflow_run_id"] = rid
+    atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
     return metrics
 
 

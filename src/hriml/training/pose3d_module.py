@@ -421,7 +421,7 @@ def train_pose3d(cfg, run_dir: Path) -> dict:
     :func:`report_pose3d` on the test scenes (its files in ``run_dir``, and the metrics to the MLflow run)."""
     from omegaconf import OmegaConf
 
-    from hriml.apps.train import _flatten, _resume_path, lightning_trainer
+    from hriml.apps.train import _flatten, _resume_path, lightning_trainer, log_run_to_mlflow
 
     tc = OmegaConf.to_container(cfg.pose3d, resolve=True)
     _check_keys(tc)
@@ -449,22 +449,9 @@ def train_pose3d(cfg, run_dir: Path) -> dict:
     extra = {"seed": int(cfg.seed), "n_params": n_params, "fit_seconds": fit_s, "steps": int(trainer.global_step)}
     metrics = report_pose3d(best, run_dir, data, tc["evaluate"], extra, test=dm.dataset("test"))
     if mlf is not None:
-        client, rid = mlf.experiment, mlf.run_id
-        for k, v in metrics.items():
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v):
-                client.log_metric(rid, f"test/{k}", float(v))
-        for p in sorted(run_dir.glob("*.md")) + sorted(run_dir.glob("*.csv")) + [run_dir / "metrics.json",
-                                                                                run_dir / "config.yaml"]:
-            if p.is_file():
-                client.log_artifact(rid, str(p))
-        for p in sorted((run_dir / "figures").glob("*.png")):
-            client.log_artifact(rid, str(p), "figures")
-        for p in sorted((run_dir / "checkpoints").glob("*.ckpt")):
-            client.log_artifact(rid, str(p), "checkpoints")
-        metrics["mlflow_run_id"] = rid
-        from hriml.files import atomic_write_text
-
-        atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+        files = sorted(run_dir.glob("*.md")) + sorted(run_dir.glob("*.csv")) + [run_dir / "metrics.json",
+                                                                              run_dir / "config.yaml"]
+        metrics = log_run_to_mlflow(mlf, run_dir, metrics, files, sorted((run_dir / "figures").glob("*.png")))
     return metrics
 
 
