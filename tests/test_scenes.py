@@ -188,3 +188,21 @@ def test_zbuffer_matches_brute_force_ray_casting():
     body = out["person_id"] >= 0
     np.testing.assert_allclose(out["depth"][body], z_body[body], rtol=1e-5)
     assert (z_body[~body] >= out["depth"][~body] - 1e-4).all()  # background pixels: no capsule is nearer
+
+
+def test_t_pose_segments_raise_the_arms_sideways_and_leave_the_rest():
+    from hriml.skeleton import PANOPTIC15 as L
+
+    a = make_scene_sequence(3, 4.0, fps=2, seed=5)
+    b = make_scene_sequence(3, 4.0, fps=2, seed=5, t_pose_share=1.0)
+    assert a.meta["t_pose"] == [None] * 3 and all(w is not None for w in b.meta["t_pose"])
+    legs = [L.index(n) for n in ("pelvis", "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle", "neck")]
+    assert np.allclose(a.poses[:, :, legs], b.poses[:, :, legs])  # same people, placement and legs
+    for p, (s, e) in enumerate(b.meta["t_pose"]):
+        assert 0.4 * 8 - 1 <= e - s <= 0.7 * 8 + 1
+        for side in ("l", "r"):
+            sh, wr = b.poses[s:e, p, L.index(f"{side}_shoulder")], b.poses[s:e, p, L.index(f"{side}_wrist")]
+            assert np.allclose(sh[:, 2], wr[:, 2], atol=1e-6)  # the wrist at shoulder height: arms horizontal
+            assert (np.linalg.norm(wr - sh, axis=-1) > 0.4).all()  # and stretched out
+    with pytest.raises(ValueError, match="t_pose_share"):
+        make_scene_sequence(1, 1.0, t_pose_share=1.5)

@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 out=experiments/perception_loop
-cnn=outputs/train/pose3d_default/export/pose3d.onnx
+cnn=${CNN:-outputs/train/pose3d_default/export/pose3d.onnx}   # CNN=<onnx> to replay another model
 act=outputs/train/action_default/action_classifier.pt
 [ -f "$cnn" ] || { echo "no $cnn: run experiments/pose3d/run.sh first" >&2; exit 2; }
 [ -f "$act" ] || hriml-train task=action hydra.run.dir=outputs/train/action_default

@@ -50,6 +50,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from hriml.data.gestures import t_pose
 from hriml.data.synthetic import SPEEDS, generate_sequence, make_subjects
 from hriml.sensing.depth import DEFAULT_RADII, body_capsules
 from hriml.sensing.frames import RigidTransform
@@ -203,15 +204,21 @@ def make_scene_sequence(
     seed: int = 0,
     camera: SceneCamera | None = None,
     max_tries: int = 2000,
+    t_pose_share: float = 0.0,
 ) -> Scene:
     """A scene of ``n_people`` (1-4) different synthetic subjects for ``duration_s`` seconds at ``fps``.
 
     Placement rules in the module docstring (pelvis 2-6 m deep and in view in every frame, pelvises at
-    least 0.6 m apart). A pure function of its arguments. Raises ``ValueError`` when ``max_tries``
-    placements of a person all fail.
+    least 0.6 m apart). ``t_pose_share``: the chance that a person holds the operators' registration T-pose
+    (:func:`hriml.data.gestures.t_pose`, seed §3.4) over a random window of 40-70 % of the scene (the
+    bench-work generator itself never raises its arms sideways); ``meta["t_pose"]`` gives each person's
+    ``(start, end)`` frame or ``None``. A pure function of its arguments. Raises ``ValueError`` when
+    ``max_tries`` placements of a person all fail.
     """
     if not (isinstance(n_people, (int, np.integer)) and 1 <= n_people <= 4):
         raise ValueError(f"make_scene_sequence: n_people must be an int in 1..4, got {n_people!r}")
+    if not 0.0 <= t_pose_share <= 1.0:
+        raise ValueError(f"make_scene_sequence: t_pose_share must be in [0, 1], got {t_pose_share!r}")
     if not (duration_s > 0 and fps > 0):
         raise ValueError(f"make_scene_sequence: duration_s and fps must be positive, got {duration_s}, {fps}")
     camera = SceneCamera.default() if camera is None else camera
@@ -222,11 +229,24 @@ def make_scene_sequence(
     K = camera.intrinsics
     mu, mv = 0.05 * K.width, 0.05 * K.height
     placed: list[np.ndarray] = []  # world poses (T, 15, 3)
-    meta = {"yaw": [], "origin": [], "speed": []}
+    meta = {"yaw": [], "origin": [], "speed": [], "t_pose": []}
+    # the T-pose draws come from their own stream, so t_pose_share = 0 leaves every other draw as it was
+    rng_t = np.random.default_rng(np.random.SeedSequence([seed, 0x7B05E]))
     for i in chosen:
         speed = str(rng.choice(SPEEDS))
         seq = generate_sequence(subjects[i], rng, speed=speed, duration_s=duration_s, fps=fps)
-        local = convert_layout(seq.poses, "INHARD17", "PANOPTIC15").astype(np.float64)
+        inh = np.asarray(seq.poses, dtype=np.float64)
+        window = None
+        if t_pose_share > 0 and rng_t.random() < t_pose_share:
+            T = len(inh)
+            n = max(1, int(round(rng_t.uniform(0.4, 0.7) * T)))
+            a = int(rng_t.integers(0, T - n + 1))
+            window = (a, a + n)
+            inh = inh.copy()
+            for k in range(a, a + n):
+                inh[k] = t_pose(inh[k], subjects[i])
+        meta["t_pose"].append(window)
+        local = convert_layout(inh, "INHARD17", "PANOPTIC15").astype(np.float64)
         centre = np.nanmean(local[:, _PELVIS, :2], axis=0)
         local[..., :2] -= centre
         for _ in range(max_tries):

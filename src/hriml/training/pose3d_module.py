@@ -66,7 +66,7 @@ class SceneFrames(Dataset):
 
     def __init__(self, n_scenes: int, frames_per_scene: int = 8, fps: float = 2.0, people=(1, 2, 3, 4),
                  seed: int = 0, split: str = "train", channels=("depth", "thermal"), camera: SceneCamera | None = None,
-                 progress: bool = False):
+                 progress: bool = False, t_pose_share: float = 0.0):
         if n_scenes < 1 or frames_per_scene < 1:
             raise ValueError(f"SceneFrames: n_scenes and frames_per_scene must be >= 1, got {n_scenes}, "
                              f"{frames_per_scene}")
@@ -89,7 +89,8 @@ class SceneFrames(Dataset):
         for i in range(n_scenes):
             n = people[i % len(people)]
             sseed = seed + _SPLIT_OFFSET[split] + i
-            sc = make_scene_sequence(n, frames_per_scene / fps, fps=fps, seed=sseed, camera=self.camera)
+            sc = make_scene_sequence(n, frames_per_scene / fps, fps=fps, seed=sseed, camera=self.camera,
+                                     t_pose_share=t_pose_share)
             for k in range(min(frames_per_scene, sc.n_frames)):
                 r = render(sc, k)
                 self.images.append(np.stack([r[c] for c in self.channels]).astype(np.float16))
@@ -115,10 +116,10 @@ class Pose3DDataModule(L.LightningDataModule):
 
     def __init__(self, train_scenes: int = 240, val_scenes: int = 12, test_scenes: int = 48,
                  frames_per_scene: int = 8, fps: float = 2.0, people=(1, 2, 3, 4), seed: int = 0,
-                 batch_size: int = 8, channels=("depth", "thermal")):
+                 batch_size: int = 8, channels=("depth", "thermal"), t_pose_share: float = 0.0):
         super().__init__()
         self.kw = {"frames_per_scene": frames_per_scene, "fps": fps, "people": tuple(people), "seed": seed,
-                   "channels": tuple(channels)}
+                   "channels": tuple(channels), "t_pose_share": float(t_pose_share)}
         self.n = {"train": train_scenes, "val": val_scenes, "test": test_scenes}
         self.batch_size = int(batch_size)
         self._sets: dict[str, SceneFrames] = {}
@@ -468,7 +469,7 @@ def report_pose3d(ckpt, out: Path, data: dict, evaluate: dict, extra: dict | Non
     out.mkdir(parents=True, exist_ok=True)
     net = load_pose3d_net(ckpt)
     if test is None:
-        keys = ("frames_per_scene", "fps", "people", "seed", "channels")
+        keys = ("frames_per_scene", "fps", "people", "seed", "channels", "t_pose_share")
         test = SceneFrames(int(data["test_scenes"]), split="test", progress=True,
                            **{k: data[k] for k in keys if k in data})
     log.info("evaluating %s on %d test frames", Path(str(ckpt)).name, len(test))

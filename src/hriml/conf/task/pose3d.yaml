@@ -15,6 +15,7 @@ pose3d:
     people: [1, 2, 3, 4]
     batch_size: 8
     channels: [depth, thermal]   # the privacy-preserving sensors (no RGB)
+    t_pose_share: 0.0       # chance a person holds the operators' T-pose for part of a scene (all splits)
   net:                      # hriml.models.pose3d.Pose3DNet (in_channels follows data.channels)
     width: 1.0
     stages: 2               # intermediate supervision on every stage
