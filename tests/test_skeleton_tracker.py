@@ -4,7 +4,16 @@ import numpy as np
 import pytest
 
 from hriml.perception.skeleton_tracker import SkeletonTracker, correspondence_cost, correspondence_cost_matrix
-from hriml.perception.tracking_eval import TrackingSequence, corrupt, evaluate, make_room_sequence
+from hriml.perception.tracking_eval import (
+    PRESETS,
+    TrackingSequence,
+    _occluded,
+    corrupt,
+    evaluate,
+    main,
+    make_room_sequence,
+    switch_causes,
+)
 
 N = 15
 
@@ -157,3 +166,75 @@ def test_room_sequence_smoke():
     assert isinstance(seq, TrackingSequence) and len(seq.frames) == 90
     r = evaluate(SkeletonTracker(tau=30), seq)
     assert r["TP"] == 3 and r["IDS"] >= 0
+
+
+@pytest.mark.parametrize("motion_compensation,same", [(False, False), (True, True)])
+def test_motion_compensation_walks_through_a_10_frame_miss(motion_compensation, same):
+    """A walks at 4 cm/frame (1.2 m/s at 30 FPS), unseen for 10 frames: reappears 11 x 4 = 44 cm from where
+    it vanished (Eq. 9 = 0.44 > 0.2: new ID for the seed's algorithm) but exactly where its last velocity
+    puts it (Eq. 9 = 0: same ID with the option). B stands still throughout."""
+    rng = np.random.default_rng(7)
+    A, B = _person(rng, [0, 0, 1]), _person(rng, [3, 3, 1])
+    v = np.array([0.04, 0.0, 0.0])
+    tr = SkeletonTracker(tau=30, motion_compensation=motion_compensation)
+    for t in range(10):  # seen walking
+        idA, idB = tr.update(np.stack([A + t * v, B]))
+    for t in range(10, 20):  # missed 10 frames
+        assert tr.update(B[None]).tolist() == [idB]
+    ids = tr.update(np.stack([B, A + 20 * v]))
+    assert ids[0] == idB
+    assert (ids[1] == idA) == same
+    assert correspondence_cost(A + 20 * v, A + 9 * v, np.ones(N, bool), np.ones(N, bool)) == pytest.approx(0.44)
+
+
+def test_motion_compensation_off_by_default_and_static_people_unchanged():
+    assert SkeletonTracker().motion_compensation is False
+    rng = np.random.default_rng(8)
+    A, B = _person(rng, [0, 0, 1]), _person(rng, [3, 0, 1])
+    for mc in (False, True):  # standing still: zero velocity, both recover after a 20-frame miss
+        tr = SkeletonTracker(tau=30, motion_compensation=mc)
+        idA, idB = tr.update(np.stack([A, B]))
+        for _ in range(20):
+            tr.update(B[None])
+        assert tr.update(np.stack([A, B])).tolist() == [idA, idB]
+    with pytest.raises(ValueError, match="velocity_window"):
+        SkeletonTracker(velocity_window=0)
+
+
+def test_switch_causes_sorts_changes():
+    # person 0: id 0, missed 2 frames, fresh id 2 (beyond_zeta); person 1: id 1, then id 0 (swap),
+    # person 0 missed 40 frames then fresh id 3 (beyond_tau, tau 30)
+    ids = [np.array([0, 1]), np.array([1]), np.array([1]), np.array([2, 0])] + [np.array([0])] * 40 + [np.array([3])]
+    who = [np.array([0, 1]), np.array([1]), np.array([1]), np.array([0, 1])] + [np.array([1])] * 40 + [np.array([0])]
+    seq = TrackingSequence(gt=np.zeros((2, len(ids), N, 3)), frames=[None] * len(ids), frame_gt=who, fps=30.0)
+    assert switch_causes(ids, seq, tau=30) == {"beyond_tau": 1, "beyond_zeta": 1, "swap": 1, "jump": 0}
+
+
+def _standing(x, y, T=1):
+    s = np.zeros((T, N, 3))
+    s[..., 0], s[..., 1] = x, y
+    s[:, 0, 2], s[:, 1, 2], s[:, 2, 2] = 1.5, 1.6, 0.95  # neck, nose, pelvis heights
+    return s
+
+
+def test_root_occlusion_sees_over_a_head_floor_model_does_not():
+    # camera at (0, -4.5, 2.5); occluder at y = -2; target just behind it (y = -1.5: the line of sight to its
+    # neck is 1.67 m high at the occluder, in its head) or far behind (y = 2: 2.12 m high, over its head)
+    near = np.stack([_standing(0, -2), _standing(0, -1.5)])
+    far = np.stack([_standing(0, -2), _standing(0, 2)])
+    assert _occluded(near, model="root")[1, 0] and _occluded(near, model="floor")[1, 0]
+    assert not _occluded(far, model="root")[1, 0] and _occluded(far, model="floor")[1, 0]
+    assert not _occluded(near, model="root")[0, 0]  # the nearer one is never hidden
+
+
+def test_presets_and_cli(tmp_path):
+    assert set(PRESETS) == {"seed_like", "stress"}
+    gt = make_room_sequence(2, seed=0, n_frames=60)
+    for kw in PRESETS.values():
+        assert len(corrupt(gt, seed=0, **kw).frames) == 60
+    main(["--out", str(tmp_path), "--seeds", "0", "--frames", "60", "--preset", "seed_like"])
+    import pandas as pd
+
+    t = pd.read_csv(tmp_path / "table3.csv")
+    assert set(t["preset"]) == {"seed_like"} and set(t["motion_compensation"]) == {False, True}
+    assert len(t) == 2 * 2 * 3 and {"ids_beyond_tau", "ids_swap", "meets_seed"} <= set(t.columns)

@@ -8,6 +8,13 @@ unpaired then gets a new unique ID.
 
 Units: metres (any frame, the same for all frames), so Eq. 9's ``zeta_min = 0.2`` is a mean joint
 distance of 20 cm.
+
+Option (off by default, so the default is the seed's algorithm): ``motion_compensation=True`` changes only
+the search back over t-2 ... t-tau. A skeleton last seen at t_s = t - L (L >= 2) is compared, by Eq. 9 with
+the same ``zeta_min``, with itself moved by its last velocity, ``s^{t_s} + L v``, where ``v`` is the mean
+joint displacement per frame of that person over its last few appearances (up to ``velocity_window``
+frames). A person who walks on while missed is then looked for where they would be, not where they
+vanished. The pairing at t-1 is unchanged (one frame of walking is a few cm).
 """
 
 from __future__ import annotations
@@ -72,25 +79,36 @@ class SkeletonTracker:
     frame of the history (it ages the search scope).
 
     Parameters: ``zeta_min`` (Eq. 9 threshold, metres; a pair is valid when ``cost < zeta_min``),
-    ``tau`` (search scope: frames t-1 ... t-tau are searched), ``n_joints`` (N, 15 for PANOPTIC15).
+    ``tau`` (search scope: frames t-1 ... t-tau are searched), ``n_joints`` (N, 15 for PANOPTIC15),
+    ``motion_compensation`` (off = the seed's Algorithm 2; on = in the search over t-2 ... t-tau, compare
+    with the lost skeleton moved by its last velocity, see the module docstring), ``velocity_window``
+    (frames over which that velocity is measured, >= 1).
     """
 
-    def __init__(self, zeta_min: float = 0.2, tau: int = 30, n_joints: int = 15):
+    def __init__(self, zeta_min: float = 0.2, tau: int = 30, n_joints: int = 15,
+                 motion_compensation: bool = False, velocity_window: int = 5):
         if not (np.isfinite(zeta_min) and zeta_min > 0):
             raise ValueError(f"SkeletonTracker: zeta_min must be a positive number (metres), got {zeta_min!r}")
         if int(tau) != tau or tau < 1:
             raise ValueError(f"SkeletonTracker: tau (search scope in frames) must be an integer >= 1, got {tau!r}")
         if int(n_joints) != n_joints or n_joints < 1:
             raise ValueError(f"SkeletonTracker: n_joints must be an integer >= 1, got {n_joints!r}")
+        if int(velocity_window) != velocity_window or velocity_window < 1:
+            raise ValueError(f"SkeletonTracker: velocity_window must be an integer >= 1, got {velocity_window!r}")
         self.zeta_min = float(zeta_min)
         self.tau = int(tau)
         self.n_joints = int(n_joints)
+        self.motion_compensation = bool(motion_compensation)
+        self.velocity_window = int(velocity_window)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history and restart IDs at 0."""
-        # history[-1] is frame t-1; each entry: (zero-filled poses (K,N,3), present (K,N), ids (K,))
-        self._history: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=self.tau)
+        # history[-1] is frame t-1; each entry: (zero-filled poses (K,N,3), present (K,N), ids (K,),
+        # velocities (K,3) in metres/frame, zeros unless motion_compensation)
+        self._history: deque[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=self.tau)
+        # motion_compensation only: id -> (frame number, pose, present) of its last appearances
+        self._seen: dict[int, deque[tuple[int, np.ndarray, np.ndarray]]] = {}
         self._next_id = 0
         self.n_frames = 0
 
@@ -124,11 +142,13 @@ class SkeletonTracker:
         zeta_min = self.zeta_min
         taken: set[int] = set()
         # Algorithm 2: t_s = t-1, t-2, ..., t-tau while some skeleton is unpaired
-        for Xs, Ps, ids_s in reversed(self._history):
+        for lag, (Xs, Ps, ids_s, Vs) in enumerate(reversed(self._history), start=1):
             if not unpaired.any():
                 break
             if len(ids_s) == 0:
                 continue
+            if self.motion_compensation and lag >= 2:
+                Xs = Xs + lag * Vs[:, None, :]  # the lost skeleton moved by its last velocity
             rows = np.flatnonzero(unpaired)
             C = _cost_matrix(X[rows], Xs, P[rows], Ps)  # Eq. 9, (n_unpaired, K_s)
             flat = np.argsort(C, axis=None, kind="stable")
@@ -152,9 +172,31 @@ class SkeletonTracker:
             ids[i] = self._next_id
             self._next_id += 1
         keep = ids >= 0
-        self._history.append((X[keep], P[keep], ids[keep]))
+        Xk, Pk, idk = X[keep], P[keep], ids[keep]
+        V = self._velocities(Xk, Pk, idk) if self.motion_compensation else np.zeros((len(idk), 3))
+        self._history.append((Xk, Pk, idk, V))
         self.n_frames += 1
         return ids
+
+    def _velocities(self, X: np.ndarray, P: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """Per skeleton: mean displacement per frame of the joints present both now and at its oldest
+        appearance within ``velocity_window`` frames (zeros for a new or long-lost person); updates the
+        record of appearances and forgets people not seen within ``tau`` frames."""
+        t = self.n_frames
+        V = np.zeros((len(ids), 3))
+        for k, pid in enumerate(ids.tolist()):
+            past = self._seen.setdefault(pid, deque())
+            while past and t - past[0][0] > self.velocity_window:
+                past.popleft()
+            if past:
+                t0, X0, P0 = past[0]
+                w = P[k] & P0
+                if w.any():
+                    V[k] = (X[k][w] - X0[w]).mean(0) / (t - t0)
+            past.append((t, X[k], P[k]))
+        for pid in [p for p, past in self._seen.items() if t - past[-1][0] > self.tau]:
+            del self._seen[pid]
+        return V
 
     def track(self, frames, presents=None) -> list[np.ndarray]:
         """``update`` over a list of frames; returns the list of ID arrays."""

@@ -6,16 +6,23 @@ available, so this module builds their synthetic stand-in:
 * people: ``generate_sequence`` work sessions (INHARD17, 120 FPS) -> ``PANOPTIC15`` -> resampled to 30 FPS,
   re-centred and carried around one 6 m x 6 m room: each person works at a station for 4-12 s, then walks
   (mean 0.6-0.9 m/s, minimum-jerk profile, peak 1.1-1.7 m/s) to another free station; paths cross.
-* detector-like corruption: per-frame shuffled order; Gaussian joint noise (1.5 cm per axis); joint
-  dropout (10 %); whole-person misses: occlusion by a person nearer a camera at (0, -4.5, 2.5) m (the
-  occluder's pelvis within 0.35 m of the line of sight, in the floor plane) plus random miss bursts of
-  1-60 frames (0.2 % start rate per person-frame), so a person can reappear after more than tau frames or
-  far from where they vanished.
+* detector-like corruption (``corrupt``), two presets (``PRESETS``), both with a per-frame shuffled order,
+  Gaussian joint noise (1.5 cm per axis), joint dropout (10 %), whole-person misses from occlusion by a
+  person nearer a camera at (0, -4.5, 2.5) m and random whole-person miss bursts (0.2 % start rate per
+  person-frame). They differ in the occlusion test and the burst length:
+
+  - ``stress``: occluded when a nearer person's pelvis is within 0.35 m of the line of sight in the floor
+    plane (the camera's height ignored), bursts of 1-60 frames (up to 2 s while people walk): a person can
+    reappear after more than tau frames or far from where they vanished; a harsh stress test;
+  - ``seed_like``: occluded only when the root joint (neck) is hidden in 3D by a nearer person's body
+    (the seed's Algorithm 1 drops a person exactly when the root is not seen), bursts of 1-5 frames only
+    (the flicker of a per-frame detector); see ``_occluded`` and experiments/tracker/README.md.
 
 ``evaluate`` runs a tracker over a sequence and scores it with ``motmetrics``: ground truth = every person
 of the room in every frame (clean poses), hypotheses = the detections with the tracker's IDs, distance =
 Eq. 9 between the clean ground-truth skeleton and the detection (gated at 0.5 m). IDS = motmetrics'
 ``num_switches``; Norm. IDS = IDS / TP / F as in Table III's caption (TP = tracked people, F = frames).
+It also sorts the identity changes by cause (``switch_causes``).
 
 Run ``python -m hriml.perception.tracking_eval`` (writes ``experiments/tracker/``).
 """
@@ -37,10 +44,17 @@ from hriml.files import atomic_write_text
 from hriml.perception.skeleton_tracker import SkeletonTracker, correspondence_cost_matrix
 from hriml.skeleton import PANOPTIC15
 
-__all__ = ["TrackingSequence", "make_room_sequence", "corrupt", "evaluate", "time_tracker", "main"]
+__all__ = ["PRESETS", "TrackingSequence", "make_room_sequence", "corrupt", "switch_causes", "evaluate", "time_tracker",
+           "main"]
 
 PELVIS = PANOPTIC15.index("pelvis")
+NECK = PANOPTIC15.index("neck")  # the seed's root joint (§3.2, Algorithm 1)
+NOSE = PANOPTIC15.index("nose")
 CAMERA = np.array([0.0, -4.5, 2.5])
+PRESETS = {  # corrupt() keyword arguments; see the module docstring and experiments/tracker/README.md
+    "stress": {"burst_rate": 0.002, "burst_frames": (1, 60), "occlusion_model": "floor"},
+    "seed_like": {"burst_rate": 0.002, "burst_frames": (1, 5), "occlusion_model": "root"},
+}
 SEED_TABLE3 = {  # seed 002 Table III: (tau, people) -> (F, IDS, Norm. IDS)
     (30, 2): (3000, 0, 0.0),
     (30, 3): (3000, 3, 3.3e-4),
@@ -128,21 +142,38 @@ def make_room_sequence(n_people: int, seed: int = 0, n_frames: int = 3000, fps: 
     return gt
 
 
-def _occluded(gt: np.ndarray, radius: float = 0.35) -> np.ndarray:
-    """``(P, T)`` True where a nearer person's pelvis lies within ``radius`` of the camera's line of sight
-    to this person's pelvis (floor plane)."""
-    pel = gt[:, :, PELVIS, :2] - CAMERA[:2]  # (P, T, 2)
-    dist = np.linalg.norm(pel, axis=-1)
+def _occluded(gt: np.ndarray, radius: float = 0.35, model: str = "floor") -> np.ndarray:
+    """``(P, T)`` True where a person is hidden by a nearer one (camera ``CAMERA``).
+
+    ``model="floor"``: a nearer person's pelvis lies within ``radius`` of the camera's line of sight to this
+    person's pelvis, in the floor plane (the camera's height ignored: a person behind another is hidden
+    whatever the distance between them). ``model="root"``: the seed's Algorithm 1 criterion, a person is
+    lost only when the root joint (neck) is not seen: the 3D line of sight to the neck passes through a
+    nearer person's body, a vertical column around that person's pelvis of half-width 0.25 m up to their
+    neck and 0.12 m (the head) up to 0.12 m above their nose. ``radius`` is used by ``"floor"`` only.
+    """
+    if model not in ("floor", "root"):
+        raise ValueError(f"_occluded: model must be 'floor' or 'root', got {model!r}")
     P = gt.shape[0]
+    pel = gt[:, :, PELVIS, :2] - CAMERA[:2]  # (P, T, 2) occluders' axes, camera-relative floor plane
+    tgt = gt[:, :, NECK] - CAMERA if model == "root" else np.concatenate([pel, np.zeros(pel.shape[:2] + (1,))], -1)
+    dist = np.linalg.norm(tgt[..., :2], axis=-1)  # floor-plane distance camera -> target point
     occ = np.zeros(gt.shape[:2], dtype=bool)
     for j in range(P):
-        u = pel[j] / dist[j][:, None]
+        u = tgt[j, :, :2] / dist[j][:, None]
         for i in range(P):
             if i == j:
                 continue
             along = (pel[i] * u).sum(-1)
             perp = np.abs(pel[i, :, 0] * u[:, 1] - pel[i, :, 1] * u[:, 0])
-            occ[j] |= (along > 0.3) & (along < dist[j] - 0.3) & (perp < radius)
+            between = (along > 0.3) & (along < dist[j] - 0.3)
+            if model == "floor":
+                occ[j] |= between & (perp < radius)
+                continue
+            z = CAMERA[2] + along / dist[j] * tgt[j, :, 2]  # height of the line of sight at the occluder
+            torso = (perp < 0.25) & (z < gt[i, :, NECK, 2])
+            head = (perp < 0.12) & (z < gt[i, :, NOSE, 2] + 0.12)
+            occ[j] |= between & (torso | head)
     return occ
 
 
@@ -155,6 +186,7 @@ def corrupt(
     burst_rate: float = 0.002,
     burst_frames: tuple[int, int] = (1, 60),
     occlusion: bool = True,
+    occlusion_model: str = "floor",
 ) -> TrackingSequence:
     """Detector-like detections of clean ``gt`` ``(P, T, N, 3)`` (see the module docstring)."""
     gt = np.asarray(gt, dtype=np.float64)
@@ -162,7 +194,7 @@ def corrupt(
         raise ValueError(f"corrupt: gt must be (P, T, N, 3), got {gt.shape}")
     rng = np.random.default_rng(seed + 7919)
     P, T, N, _ = gt.shape
-    visible = ~_occluded(gt) if occlusion else np.ones((P, T), dtype=bool)
+    visible = ~_occluded(gt, model=occlusion_model) if occlusion else np.ones((P, T), dtype=bool)
     n_occ = int((~visible).sum())
     for p in range(P):
         starts = np.flatnonzero(rng.random(T) < burst_rate)
@@ -179,12 +211,50 @@ def corrupt(
     return TrackingSequence(gt=gt.astype(np.float32), frames=frames, frame_gt=frame_gt, fps=fps, meta=meta)
 
 
+CAUSES = ("beyond_tau", "beyond_zeta", "swap", "jump")
+
+
+def switch_causes(ids: Sequence[np.ndarray], sequence: TrackingSequence, tau: int) -> dict:
+    """Sort each person's identity changes by cause, from the true person of every detection
+    (``sequence.frame_gt``) and the IDs ``ids[t]`` a tracker gave them. Per person, a change is counted
+    when a detection's ID differs from the ID of that person's previous detection:
+
+    ``beyond_tau``: a fresh ID after more than ``tau`` frames unseen (out of the search scope);
+    ``beyond_zeta``: a fresh ID after a miss within ``tau`` frames (re-acquired, but Eq. 9 >= zeta_min:
+    the person moved while missed); ``swap``: an ID that another person held before (two people within
+    zeta_min); ``jump``: a fresh ID with no miss (Eq. 9 >= zeta_min between consecutive frames).
+    These are counted on the true correspondence, so their sum can differ a little from motmetrics' IDS.
+    """
+    out = dict.fromkeys(CAUSES, 0)
+    owner: dict[int, int] = {}  # id -> the person who got it first
+    last: dict[int, tuple[int, int]] = {}  # person -> (frame, id) of its previous detection
+    for t, (idt, who) in enumerate(zip(ids, sequence.frame_gt)):
+        for pid, p in zip(np.asarray(idt).tolist(), np.asarray(who).tolist()):
+            if pid < 0:
+                continue
+            first = pid not in owner
+            owner.setdefault(pid, p)
+            if p in last and last[p][1] != pid:
+                lag = t - last[p][0]
+                if not first and owner[pid] != p:
+                    out["swap"] += 1
+                elif lag > tau:
+                    out["beyond_tau"] += 1
+                elif lag > 1:
+                    out["beyond_zeta"] += 1
+                else:
+                    out["jump"] += 1
+            last[p] = (t, pid)
+    return out
+
+
 def evaluate(tracker: SkeletonTracker, sequence: TrackingSequence, max_cost: float = 0.5) -> dict:
     """Run ``tracker`` (reset first) over ``sequence``; score with ``motmetrics``.
 
     Returns ``IDS`` (motmetrics ``num_switches``), ``norm_IDS`` = IDS / TP / F (Table III), ``F``, ``TP``,
-    ``MOTA``, ``IDF1``, ``misses``, ``false_positives``, ``n_ids`` (distinct IDs issued) and the tracker's
-    per-frame time (``ms_per_frame`` mean, ``ms_per_frame_p95``).
+    ``MOTA``, ``IDF1``, ``misses``, ``false_positives``, ``n_ids`` (distinct IDs issued), the causes of the
+    identity changes (``switch_causes``, as ``ids_<cause>``) and the tracker's per-frame time
+    (``ms_per_frame`` mean, ``ms_per_frame_p95``).
     """
     import motmetrics as mm
 
@@ -196,10 +266,12 @@ def evaluate(tracker: SkeletonTracker, sequence: TrackingSequence, max_cost: flo
     gt_ids = list(range(P))
     times = np.empty(len(sequence))
     issued: set[int] = set()
+    all_ids = []
     for t, det in enumerate(sequence.frames):
         t0 = time.perf_counter()
         ids = tracker.update(det)
         times[t] = time.perf_counter() - t0
+        all_ids.append(ids)
         keep = ids >= 0
         issued.update(ids[keep].tolist())
         det = det[keep]
@@ -225,15 +297,17 @@ def evaluate(tracker: SkeletonTracker, sequence: TrackingSequence, max_cost: flo
         "misses": int(s["num_misses"]),
         "false_positives": int(s["num_false_positives"]),
         "n_ids": len(issued),
+        **{f"ids_{k}": v for k, v in switch_causes(all_ids, sequence, tracker.tau).items()},
         "ms_per_frame": float(times.mean() * 1e3),
         "ms_per_frame_p95": float(np.percentile(times, 95) * 1e3),
     }
 
 
-def time_tracker(n_people: int = 4, n_frames: int = 3000, tau: int = 60, seed: int = 0, repeats: int = 3) -> dict:
+def time_tracker(n_people: int = 4, n_frames: int = 3000, tau: int = 60, seed: int = 0, repeats: int = 3,
+                 preset: str = "stress", motion_compensation: bool = False) -> dict:
     """Per-frame ``update`` time (ms) on a corrupted ``n_people`` room, best of ``repeats`` full runs."""
-    seq = corrupt(make_room_sequence(n_people, seed, n_frames), seed)
-    tr = SkeletonTracker(tau=tau)
+    seq = corrupt(make_room_sequence(n_people, seed, n_frames), seed, **PRESETS[preset])
+    tr = SkeletonTracker(tau=tau, motion_compensation=motion_compensation)
     best = []
     for _ in range(repeats):
         tr.reset()
@@ -245,38 +319,51 @@ def time_tracker(n_people: int = 4, n_frames: int = 3000, tau: int = 60, seed: i
         best.append(t)
     runs = [x.mean() for x in best]
     t = best[int(np.argmin(runs))]
-    return {"people": n_people, "tau": tau, "ms_mean": float(t.mean() * 1e3), "ms_p95": float(np.percentile(t, 95) * 1e3),
+    return {"preset": preset, "motion_compensation": motion_compensation, "people": n_people, "tau": tau,
+            "ms_mean": float(t.mean() * 1e3), "ms_p95": float(np.percentile(t, 95) * 1e3),
             "ms_max": float(t.max() * 1e3)}
 
 
-def run_table3(people=(2, 3, 4), taus=(30, 60), seeds=(0, 1, 2), n_frames: int = 3000) -> pd.DataFrame:
+def run_table3(people=(2, 3, 4), taus=(30, 60), seeds=(0, 1, 2), n_frames: int = 3000,
+               presets: Sequence[str] = ("seed_like", "stress"), motion_compensation=(False, True)) -> pd.DataFrame:
+    """One row per preset x motion_compensation x tau x people x seed."""
     rows = []
-    for n in people:
-        for seed in seeds:
-            seq = corrupt(make_room_sequence(n, seed, n_frames), seed)
-            for tau in taus:
-                r = evaluate(SkeletonTracker(tau=tau), seq)
-                rows.append({"tau": tau, "people": n, "seed": seed, **r,
-                             "missed_person_frames": seq.meta["missed_person_frames"]})
+    for preset in presets:
+        for n in people:
+            for seed in seeds:
+                seq = corrupt(make_room_sequence(n, seed, n_frames), seed, **PRESETS[preset])
+                for mc in motion_compensation:
+                    for tau in taus:
+                        r = evaluate(SkeletonTracker(tau=tau, motion_compensation=mc), seq)
+                        rows.append({"preset": preset, "motion_compensation": mc, "tau": tau, "people": n,
+                                     "seed": seed, **r,
+                                     "occluded_person_frames": seq.meta["occluded_person_frames"],
+                                     "missed_person_frames": seq.meta["missed_person_frames"]})
     return pd.DataFrame(rows)
 
 
 def _summary(df: pd.DataFrame) -> pd.DataFrame:
-    g = df.groupby(["tau", "people"])
-    out = g.agg(F=("F", "sum"), TP=("TP", "first"), IDS=("IDS", "sum"), IDS_per_seq=("IDS", "mean"),
-                MOTA=("MOTA", "mean"), IDF1=("IDF1", "mean"), n_ids=("n_ids", "mean"),
-                ms_per_frame=("ms_per_frame", "mean")).reset_index()
+    keys = ["preset", "motion_compensation", "tau", "people"]
+    g = df.groupby(keys, sort=False)
+    causes = {f"ids_{c}": (f"ids_{c}", "sum") for c in CAUSES}
+    out = g.agg(F=("F", "sum"), TP=("TP", "first"), IDS=("IDS", "sum"), IDS_per_seq=("IDS", "mean"), **causes,
+                missed_pct=("missed_person_frames", "sum"), MOTA=("MOTA", "mean"), IDF1=("IDF1", "mean"),
+                n_ids=("n_ids", "mean"), ms_per_frame=("ms_per_frame", "mean")).reset_index()
+    out["missed_pct"] = 100.0 * out["missed_pct"] / (out["TP"] * out["F"])
     out["norm_IDS"] = out["IDS"] / out["TP"] / out["F"]
     out["seed_IDS"] = [SEED_TABLE3[(a, b)][1] for a, b in zip(out["tau"], out["people"])]
     out["seed_norm_IDS"] = [SEED_TABLE3[(a, b)][2] for a, b in zip(out["tau"], out["people"])]
-    return out
+    out["meets_seed"] = out["norm_IDS"] <= out["seed_norm_IDS"]
+    return out.sort_values(keys, kind="stable").reset_index(drop=True)
 
 
 def _md(df: pd.DataFrame) -> str:
     """Markdown table: integers as integers, normalised IDS in scientific notation, others 3 digits."""
     d = df.copy()
     for c in d.columns:
-        if pd.api.types.is_integer_dtype(d[c]):
+        if pd.api.types.is_bool_dtype(d[c]) or not pd.api.types.is_numeric_dtype(d[c]):
+            d[c] = d[c].astype(str)
+        elif pd.api.types.is_integer_dtype(d[c]):
             d[c] = d[c].astype(str)
         elif "norm" in c:
             d[c] = [f"{v:.2e}" for v in d[c]]
@@ -290,19 +377,26 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--out", default="experiments/tracker")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--frames", type=int, default=3000)
+    ap.add_argument("--preset", choices=[*PRESETS, "both"], default="both",
+                    help="corruption preset (see PRESETS); both = seed_like and stress")
     a = ap.parse_args(argv)
+    presets = ("seed_like", "stress") if a.preset == "both" else (a.preset,)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    df = run_table3(seeds=a.seeds, n_frames=a.frames)
+    df = run_table3(seeds=a.seeds, n_frames=a.frames, presets=presets)
     summ = _summary(df)
-    timing = pd.DataFrame([time_tracker(n, a.frames, tau) for n in (2, 3, 4) for tau in (30, 60)])
+    timing = pd.DataFrame([time_tracker(n, a.frames, tau, preset=presets[0], motion_compensation=mc)
+                           for mc in (False, True) for n in (2, 3, 4) for tau in (30, 60)])
     atomic_write_text(out / "table3_per_seed.csv", df.to_csv(index=False))
     atomic_write_text(out / "table3.csv", summ.to_csv(index=False))
     atomic_write_text(out / "timing.csv", timing.to_csv(index=False))
     md = ["# Table III (synthetic): identity switches of the greedy 3D skeleton tracker", "",
           f"{len(a.seeds)} seeds x {a.frames} frames at 30 FPS per row (F summed over seeds); "
-          "Norm. IDS = IDS / TP / F (seed's definition). seed_* = the seed's Table III (one 3000-frame real sequence).", "",
-          _md(summ), "", "## Per-frame tracker time (ms, this CPU, best of 3 runs)", "",
+          "Norm. IDS = IDS / TP / F (seed's definition). seed_* = the seed's Table III (one 3000-frame real "
+          "sequence); meets_seed = norm_IDS <= seed_norm_IDS. ids_* = identity changes by cause "
+          "(tracking_eval.switch_causes); missed_pct = person-frames with no detection. "
+          "motion_compensation = SkeletonTracker option (False = the seed's Algorithm 2).", "",
+          _md(summ), "", f"## Per-frame tracker time (ms, this CPU, best of 3 runs, preset {presets[0]})", "",
           _md(timing), ""]
     atomic_write_text(out / "table3.md", "\n".join(md))
     print("\n".join(md))
