@@ -8,13 +8,17 @@ The kind of model is read from the file (one ``torch.load(weights_only=True)``):
   :func:`hriml.runtime.export_pose3d.export_pose3d`, default out ``<run>/export/pose3d.onnx``;
 - the action classifier (``hriml-train task=action``, ``action_classifier.pt``, kind
   ``hriml.action_classifier/1``): :func:`hriml.runtime.export_action.export_action`, default out
-  ``<run>/export/action_classifier.onnx``.
+  ``<run>/export/action_classifier.onnx``;
+- the QTC HMM classifier (``hriml-train task=qtc_hmm``, ``qtc_hmm.npz``): :func:`hriml.qsr.hmm_onnx.export_classifier`
+  (the forward algorithm of all models in one graph), default out ``<run>/export/qtc_hmm.onnx``; its parity
+  check is against the NumPy log-likelihoods with the tolerance of its float type (float64: 1e-6 absolute).
 
 ``<run>`` is the checkpoint's run folder (the parent of ``checkpoints/``, else the file's folder). Examples::
 
     hriml-export ckpt=outputs/train/<run>/checkpoints/best.ckpt            # -> <run>/export/<model>.onnx
     hriml-export ckpt=... out=deploy/forecaster.onnx tolerance=1e-5 'batch_sizes=[1,8,64]'
     hriml-export ckpt=outputs/train/<action run>/action_classifier.pt      # -> <run>/export/action_classifier.onnx
+    hriml-export ckpt=outputs/train/<qtc_hmm run>/qtc_hmm.npz              # -> <run>/export/qtc_hmm.onnx
 
 ``tolerance`` and ``batch_sizes`` default to the forecaster's (``conf/export.yaml``); for the other kinds an
 option left at its default means that kind's own (pose3d: 1e-4 and batches / image sizes (1, 256, 455),
@@ -30,6 +34,7 @@ Hand-written: the kind dispatch and the option defaults; the exports are the run
 
 from __future__ import annotations
 
+import json
 import logging
 from itertools import cycle
 from pathlib import Path
@@ -49,7 +54,13 @@ KIND_DEFAULTS = {"pose3d": {"tolerance": 1e-4, "batch_sizes": [b for b, _, _ in 
 
 
 def checkpoint_kind(path) -> str:
-    """``"forecast"``, ``"pose3d"`` or ``"action"`` for the model file at ``path``; a clear error otherwise."""
+    """``"forecast"``, ``"pose3d"``, ``"action"`` or ``"qtc_hmm"`` for the model file at ``path``; a clear error
+    otherwise."""
+    if str(path).endswith(".npz"):
+        from hriml.qsr.hmm import QTCClassifier
+
+        QTCClassifier.load(Path(str(path)).expanduser())  # a clear error for a wrong or corrupt file
+        return "qtc_hmm"
     from hriml.training.action_module import MODEL_KIND as ACTION_KIND
     from hriml.training.checkpoint import load_checkpoint
     from hriml.training.forecast_module import MODEL_KIND as FORECAST_KIND
@@ -165,6 +176,28 @@ def _export_action(cfg: DictConfig) -> dict:
                          batch_sizes=bs, source=cfg.ckpt)
 
 
+def _export_qtc_hmm(cfg: DictConfig) -> dict:
+    import onnx
+
+    from hriml.qsr.hmm import QTCClassifier
+    from hriml.qsr.hmm_onnx import export_classifier
+
+    for key in ("tolerance", "batch_sizes"):
+        if _user_set(cfg, key):
+            raise ValueError(f"{key}: not an option for a QTC HMM classifier (its parity check uses fixed batches and "
+                             f"the tolerance of its float type, hriml.qsr.hmm_onnx.TOLERANCES)")
+    if cfg.lengths is not None:
+        raise ValueError(f"lengths={cfg.lengths}: input lengths are for forecasters only")
+    out = _out_path(cfg, "qtc_hmm")
+    path = export_classifier(QTCClassifier.load(Path(str(cfg.ckpt)).expanduser()), out)
+    model = onnx.load(str(path))
+    meta = {p.key: p.value for p in model.metadata_props}
+    err = float(meta["hriml.parity_max_abs_error"])
+    tol = json.loads(meta["hriml.tolerance"])["atol"]
+    return {"path": path, "max_error": err, "parity": {"all checked batches": err}, "nodes": len(model.graph.node),
+            "tolerance": tol}
+
+
 def export(cfg: DictConfig):
     """Export ``cfg.ckpt`` by its kind; return the forecaster's :class:`~hriml.runtime.export.ExportReport`
     or, for pose3d / action, ``{"kind", "path", "max_error", "parity", "nodes", "tolerance", "mlflow_run_id"}``."""
@@ -173,13 +206,13 @@ def export(cfg: DictConfig):
         return _export_forecast(cfg)
     from hriml.runtime.export import log_export_to_mlflow
 
-    res = _export_pose3d(cfg) if kind == "pose3d" else _export_action(cfg)
+    res = {"pose3d": _export_pose3d, "action": _export_action, "qtc_hmm": _export_qtc_hmm}[kind](cfg)
     res["kind"], res["mlflow_run_id"] = kind, None
     if cfg.mlflow:
         res["mlflow_run_id"] = log_export_to_mlflow(Path(str(cfg.ckpt)).expanduser(), [res["path"]],
                                                     {"export/parity_max_abs": res["max_error"],
                                                      "export/nodes": float(res["nodes"])})
-    columns = ["batch", "height", "width"] if kind == "pose3d" else ["inputs", "batch"]
+    columns = {"pose3d": ["batch", "height", "width"], "action": ["inputs", "batch"], "qtc_hmm": ["inputs"]}[kind]
     print(_table(kind, cfg.ckpt, res, columns), flush=True)
     log.info("wrote %s", res["path"])
     return res

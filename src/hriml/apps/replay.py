@@ -8,6 +8,7 @@ Examples::
     hriml-replay scenario=danger_enter_iso 'models=[...]'                       # ISO/TS 15066 zone rule
     hriml-replay scenario.repetitions=2 'scenario.speeds={medium: 0.3}'         # a quick look, baselines only
     hriml-replay scenario=multihuman_perception scenario.pose3d_model=<pose3d.onnx>  # perception chain latency
+    hriml-replay scenario=passby_online scenario.classifier=<qtc_hmm.npz or .onnx>   # pass-by side, online
 
 ``scenario=multihuman_perception`` (kind ``multihuman_perception``) is handled by
 :func:`hriml.sim.perception_replay.perception_replay`; it ignores ``models``, ``baselines``, ``reference``,
@@ -103,6 +104,10 @@ def replay(cfg: DictConfig) -> dict:
         from hriml.sim.perception_replay import perception_replay
 
         return perception_replay(cfg)
+    if cfg.scenario.get("kind") == "passby_online":  # the pass-by HMMs online on the people tracker's output
+        from hriml.sim.passby_replay import passby_replay
+
+        return passby_replay(cfg)
     from hriml.files import atomic_write_text
     from hriml.sim import report
 

@@ -1,8 +1,9 @@
 """``hriml-train``: train a model (Hydra app; ``hriml-train --help`` lists the config groups).
 
 ``task`` picks what is trained: ``forecast`` (default, the seed-001 pose forecaster), ``pose3d`` (the
-multi-person 3D pose CNN, :func:`hriml.training.pose3d_module.train_pose3d`) or ``action`` (the action
-classifier, :func:`hriml.training.action_module.train_action_task`). The forecaster's run writes into its run
+multi-person 3D pose CNN, :func:`hriml.training.pose3d_module.train_pose3d`), ``action`` (the action
+classifier, :func:`hriml.training.action_module.train_action_task`) or ``qtc_hmm`` (the QTC HMMs of seed 003's
+pass-by experiment, :func:`hriml.training.qtc_hmm_task.train_qtc_hmm_task`). The forecaster's run writes into its run
 folder: ``config.yaml`` (resolved), ``checkpoints/{best,last}.ckpt``, ``metrics.json``, ``metrics.csv`` (per
 future frame), ``summary.{csv,md}`` and ``figures/*.png``; the same go to an MLflow run.
 """
@@ -88,8 +89,8 @@ def train(cfg: DictConfig) -> dict:
     """Train ``cfg.task.name``'s model, pick the best checkpoint on validation, evaluate it on the test split;
     return its metrics."""
     task = (cfg.get("task") or {}).get("name", "forecast")
-    if task not in ("forecast", "pose3d", "action"):
-        raise ValueError(f"task: expected forecast, pose3d or action, got {task!r}")
+    if task not in ("forecast", "pose3d", "action", "qtc_hmm"):
+        raise ValueError(f"task: expected forecast, pose3d, action or qtc_hmm, got {task!r}")
     if task == "forecast":
         return train_forecast(cfg)
     import lightning as L
@@ -107,6 +108,10 @@ def train(cfg: DictConfig) -> dict:
         from hriml.training.pose3d_module import train_pose3d
 
         return train_pose3d(cfg, run_dir)
+    if task == "qtc_hmm":
+        from hriml.training.qtc_hmm_task import train_qtc_hmm_task
+
+        return train_qtc_hmm_task(cfg, run_dir)
     from hriml.training.action_module import train_action_task
 
     return train_action_task(cfg, run_dir)

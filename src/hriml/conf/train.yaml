@@ -1,6 +1,6 @@
 # hriml-train: the seed's pose forecaster (Time2Vec 64 + attention + residual + Bi-GRU) on synthetic data.
-# Groups: task (forecast | pose3d | action), data, model, trainer, callbacks, logger, experiment (paper-table
-# presets), hydra/launcher. task=pose3d and task=action bring their own settings (conf/task/*.yaml).
+# Groups: task (forecast | pose3d | action | qtc_hmm), data, model, trainer, callbacks, logger, experiment (paper-table
+# presets), hydra/launcher. task=pose3d, action and qtc_hmm bring their own settings (conf/task/*.yaml).
 defaults:
   - _self_
   - data: synthetic

@@ -230,42 +230,12 @@ def train_action_task(cfg, run_dir: Path) -> dict:
 
 
 def _log_action_mlflow(cfg, run_dir: Path, metrics: dict, losses: list[float]) -> str | None:
-    """One MLflow run: the flattened config, the loss per epoch, the test metrics, the run folder's files.
-    Best effort: an unreachable store warns and returns ``None`` (the files on disk stand)."""
-    from omegaconf import OmegaConf
+    """One MLflow run: the flattened config, the loss per epoch, the test metrics, the run folder's files."""
+    from hriml.training.tracking import log_plain_run
 
-    try:
-        from mlflow.entities import Metric, Param
-        from mlflow.tracking import MlflowClient
-
-        from hriml.apps.train import _flatten
-        from hriml.training.tracking import ensure_experiment, resolve_tracking_uri, short_http_retries
-
-        with short_http_retries():
-            uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
-            exp = ensure_experiment(uri, cfg.logger.experiment_name, art)
-            client = MlflowClient(tracking_uri=uri)
-            rid = client.create_run(exp, run_name=cfg.logger.run_name).info.run_id
-            flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items()
-                    if k.startswith(("action.", "seed", "task."))}
-            now = int(time.time() * 1000)
-            client.log_batch(rid, params=[Param(k, str(v)[:500]) for k, v in flat.items()])
-            client.log_batch(rid, metrics=[Metric("train/loss", v, now, e) for e, v in enumerate(losses)
-                                           if np.isfinite(v)][:1000])
-            client.log_batch(rid, metrics=[Metric(f"test/{k}", float(v), now, 0) for k, v in metrics.items()
-                                           if isinstance(v, (int, float)) and not isinstance(v, bool)
-                                           and np.isfinite(v)])
-            for name in ("config.yaml", "metrics.json", "confusion.csv", "confusion.md", "action_classifier.pt"):
-                if (run_dir / name).is_file():
-                    client.log_artifact(rid, str(run_dir / name))
-            client.set_terminated(rid)
-        log.info("MLflow: %s (experiment %s, run %s)", uri, cfg.logger.experiment_name, rid)
-        return rid
-    except Exception as e:  # unreachable server or a locked store: the run folder stands  # noqa: BLE001
-        from hriml.training.tracking import warn_not_logged
-
-        warn_not_logged("action run", e)
-        return None
+    return log_plain_run(cfg, run_dir, metrics, what="action run", param_prefixes=("action.", "seed", "task."),
+                         files=("confusion.csv", "confusion.md", "action_classifier.pt"),
+                         curves={"train/loss": losses})
 
 
 def _label_name(v) -> str | None:

@@ -9,6 +9,7 @@ sweep's Hydra callback before the jobs start and retries on a locked database.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import time
 from pathlib import Path
@@ -85,3 +86,50 @@ def warn_not_logged(what: str, e: BaseException) -> None:
     msg = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
     warnings.warn(f"{what} written, but not logged to MLflow: {type(e).__name__}: {msg}", RuntimeWarning,
                   stacklevel=3)
+
+
+def log_plain_run(cfg, run_dir: Path, metrics: dict, *, what: str, param_prefixes: tuple[str, ...],
+                  files: tuple[str, ...] = (), figures: tuple[str, ...] = (),
+                  curves: dict[str, list[float]] | None = None) -> str | None:
+    """One MLflow run for a task trained without Lightning (``task=action``, ``task=qtc_hmm``): the config keys
+    starting with ``param_prefixes`` as params, ``curves`` (name -> value per step), the finite numeric
+    ``metrics`` as ``test/<key>``, the run folder's ``files`` and ``figures`` (paths relative to ``run_dir``).
+    Best effort: an unreachable store warns and returns ``None`` (the files on disk stand)."""
+    import math
+
+    from omegaconf import OmegaConf
+
+    try:
+        from mlflow.entities import Metric, Param
+        from mlflow.tracking import MlflowClient
+
+        from hriml.apps.train import _flatten
+
+        with short_http_retries():
+            uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
+            exp = ensure_experiment(uri, cfg.logger.experiment_name, art)
+            client = MlflowClient(tracking_uri=uri)
+            rid = client.create_run(exp, run_name=cfg.logger.run_name).info.run_id
+            flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items()
+                    if k.startswith(param_prefixes)}
+            now = int(time.time() * 1000)
+            client.log_batch(rid, params=[Param(k, str(v)[:500]) for k, v in flat.items()])
+            for name, values in (curves or {}).items():
+                client.log_batch(rid, metrics=[Metric(name, float(v), now, i) for i, v in enumerate(values)
+                                               if math.isfinite(v)][:1000])
+            client.log_batch(rid, metrics=[Metric(f"test/{k}", float(v), now, 0) for k, v in metrics.items()
+                                           if isinstance(v, (int, float)) and not isinstance(v, bool)
+                                           and math.isfinite(v)])
+            for name in ("config.yaml", "metrics.json", *files):
+                if (Path(run_dir) / name).is_file():
+                    client.log_artifact(rid, str(Path(run_dir) / name))
+            for name in figures:
+                if (Path(run_dir) / name).is_file():
+                    client.log_artifact(rid, str(Path(run_dir) / name), "figures")
+            client.set_terminated(rid)
+        logging.getLogger("hriml.tracking").info("MLflow: %s (experiment %s, run %s)", uri,
+                                                 cfg.logger.experiment_name, rid)
+        return rid
+    except Exception as e:  # unreachable server or a locked store: the run folder stands  # noqa: BLE001
+        warn_not_logged(what, e)
+        return None

@@ -1,0 +1,1 @@
+"""Qualitative spatial relations: QTC state chains (``qtc``) and the QTC HMMs (``hmm``) of seed 003."""
