@@ -15,3 +15,5 @@ hriml-replay scenario=multihuman_perception scenario.pose3d_model="$cnn" out_dir
 hriml-replay scenario=multihuman_perception scenario.maps=ground_truth out_dir="$out/safety_dynamic_oracle"
 hriml-replay scenario=multihuman_perception scenario.task=multi_operator scenario.pose3d_model="$cnn" \
   scenario.action_model="$act" out_dir="$out/multi_operator"
+hriml-replay scenario=multihuman_perception scenario.task=multi_operator scenario.maps=ground_truth \
+  scenario.action_model="$act" out_dir="$out/multi_operator_oracle"

@@ -175,39 +175,20 @@ def replay(cfg: DictConfig) -> dict:
 
 def _log_mlflow(cfg, scn, table, timing, out: Path) -> str | None:
     """One run of experiment ``hriml-replay``: parameters, headline metrics, the run folder's files."""
-    try:
-        from mlflow.tracking import MlflowClient
+    from hriml.training.tracking import log_replay_run
 
-        from hriml.training.tracking import ensure_experiment, resolve_tracking_uri, short_http_retries
-
-        with short_http_retries():
-            uri, art = resolve_tracking_uri(None, Path.cwd())
-            client = MlflowClient(tracking_uri=uri)
-            exp = ensure_experiment(uri, "hriml-replay", art)
-            run = client.create_run(exp, run_name=f"{scn.name}_{out.name}")
-            rid = run.info.run_id
-            client.log_param(rid, "scenario", scn.name)
-            client.log_param(rid, "models", ",".join(str(m) for m in cfg.models) or "-")
-            client.log_param(rid, "baselines", ",".join(cfg.baselines) or "-")
-            client.log_param(rid, "seed", scn.seed)
-            client.log_param(rid, "lead_s", scn.lead_s)
-            for r in table.itertuples(index=False):
-                d = r._asdict()
-                if "rmse_m" in d:
-                    key = f"{d['predictor']}/rmse_{d['direction'].lower()}_{d['speed']}"
-                    client.log_metric(rid, key, float(d["rmse_m"]))
-                else:
-                    client.log_metric(rid, f"{d['predictor']}/reaction_s_{d['space']}", float(d["reaction_time_s"]))
-            for r in timing.itertuples(index=False):
-                client.log_metric(rid, f"{r.predictor}/real_time_factor", float(r.real_time_factor))
-            client.log_artifacts(rid, str(out))
-            client.set_terminated(rid)
-        return rid
-    except Exception as e:  # an unreachable server or a locked store: the results on disk stand  # noqa: BLE001
-        from hriml.training.tracking import warn_not_logged
-
-        warn_not_logged("replay", e)
-        return None
+    params = {"scenario": scn.name, "models": ",".join(str(m) for m in cfg.models) or "-",
+              "baselines": ",".join(cfg.baselines) or "-", "seed": scn.seed, "lead_s": scn.lead_s}
+    metrics = {}
+    for r in table.itertuples(index=False):
+        d = r._asdict()
+        if "rmse_m" in d:
+            metrics[f"{d['predictor']}/rmse_{d['direction'].lower()}_{d['speed']}"] = d["rmse_m"]
+        else:
+            metrics[f"{d['predictor']}/reaction_s_{d['space']}"] = d["reaction_time_s"]
+    for r in timing.itertuples(index=False):
+        metrics[f"{r.predictor}/real_time_factor"] = r.real_time_factor
+    return log_replay_run(f"{scn.name}_{out.name}", params, metrics, out)
 
 
 @hydra.main(config_path="../conf", config_name="replay", version_base="1.3")

@@ -289,26 +289,7 @@ def _figure(rec: pd.DataFrame, fr: pd.DataFrame, path: Path) -> None:
 
 def _log_mlflow(scn: dict, summary: dict, out: Path) -> str | None:
     """One run of experiment ``hriml-replay``: the scenario's parameters, the summary numbers, the folder."""
-    try:
-        from mlflow.tracking import MlflowClient
+    from hriml.training.tracking import log_replay_run
 
-        from hriml.training.tracking import ensure_experiment, resolve_tracking_uri, short_http_retries
-
-        with short_http_retries():
-            uri, art = resolve_tracking_uri(None, Path.cwd())
-            client = MlflowClient(tracking_uri=uri)
-            exp = ensure_experiment(uri, "hriml-replay", art)
-            rid = client.create_run(exp, run_name=f"passby_online_{out.name}").info.run_id
-            for k in ("classifier", "n_per_class", "seed", "decide_side_by"):
-                client.log_param(rid, k, str(scn.get(k)))
-            for k, v in summary.items():
-                if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v):
-                    client.log_metric(rid, k, float(v))
-            client.log_artifacts(rid, str(out))
-            client.set_terminated(rid)
-        return rid
-    except Exception as e:  # an unreachable server or a locked store: the results on disk stand  # noqa: BLE001
-        from hriml.training.tracking import warn_not_logged
-
-        warn_not_logged("replay", e)
-        return None
+    params = {k: scn.get(k) for k in ("classifier", "n_per_class", "seed", "decide_side_by", "decision_margin")}
+    return log_replay_run(f"passby_online_{out.name}", params, summary, out)

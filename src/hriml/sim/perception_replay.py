@@ -422,34 +422,17 @@ def _key(s: str) -> str:
 
 
 def _log_mlflow(scn: dict, table: pd.DataFrame, stats: pd.DataFrame, out: Path) -> str | None:
-    """One run of experiment ``hriml-replay`` (as ``hriml.apps.replay._log_mlflow``): parameters, the results'
-    numbers per perception, the stages' mean / p95 ms, the run folder's files. An unreachable store warns."""
-    try:
-        from mlflow.tracking import MlflowClient
+    """One run of experiment ``hriml-replay``: parameters, the results' numbers per perception, the stages'
+    mean / p95 ms, the run folder's files."""
+    from hriml.training.tracking import log_replay_run
 
-        from hriml.training.tracking import ensure_experiment, resolve_tracking_uri, short_http_retries
-
-        with short_http_retries():
-            uri, art = resolve_tracking_uri(None, Path.cwd())
-            client = MlflowClient(tracking_uri=uri)
-            exp = ensure_experiment(uri, "hriml-replay", art)
-            rid = client.create_run(exp, run_name=f"{scn.get('name', 'multihuman_perception')}_{out.name}").info.run_id
-            for k in ("task", "maps", "pose3d_model", "action_model", "operators", "seeds", "perception_hz"):
-                client.log_param(rid, k, str(scn.get(k)))
-            for r in table.to_dict("records"):
-                who = "reference" if r["perception"].startswith("noisy") else "chain"
-                for k, v in r.items():
-                    if isinstance(v, (int, float, np.integer, np.floating)) and np.isfinite(v):
-                        client.log_metric(rid, f"{who}/{k}", float(v))
-            for r in stats.to_dict("records"):
-                name = _key(r["stage"].split(" (")[0])
-                client.log_metric(rid, f"timing/{name}_mean_ms", float(r["mean_ms"]))
-                client.log_metric(rid, f"timing/{name}_p95_ms", float(r["p95_ms"]))
-            client.log_artifacts(rid, str(out))
-            client.set_terminated(rid)
-        return rid
-    except Exception as e:  # an unreachable server or a locked store: the results on disk stand  # noqa: BLE001
-        from hriml.training.tracking import warn_not_logged
-
-        warn_not_logged("replay", e)
-        return None
+    params = {k: scn.get(k) for k in ("task", "maps", "pose3d_model", "action_model", "operators", "seeds",
+                                      "perception_hz")}
+    metrics = {}
+    for r in table.to_dict("records"):
+        who = "reference" if r["perception"].startswith("noisy") else "chain"
+        metrics.update({f"{who}/{k}": v for k, v in r.items() if isinstance(v, (int, float, np.integer, np.floating))})
+    for r in stats.to_dict("records"):
+        name = _key(r["stage"].split(" (")[0])
+        metrics[f"timing/{name}_mean_ms"], metrics[f"timing/{name}_p95_ms"] = r["mean_ms"], r["p95_ms"]
+    return log_replay_run(f"{scn.get('name', 'multihuman_perception')}_{out.name}", params, metrics, out)

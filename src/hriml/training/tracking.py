@@ -133,3 +133,33 @@ def log_plain_run(cfg, run_dir: Path, metrics: dict, *, what: str, param_prefixe
     except Exception as e:  # unreachable server or a locked store: the run folder stands  # noqa: BLE001
         warn_not_logged(what, e)
         return None
+
+
+def log_replay_run(run_name: str, params: dict, metrics: dict, out: Path) -> str | None:
+    """One run of MLflow experiment ``hriml-replay`` (every ``hriml-replay`` scenario): ``params``, the finite
+    numeric ``metrics``, the run folder ``out`` as artefacts. Best effort: an unreachable store or a locked one
+    warns and returns ``None`` (the results on disk stand)."""
+    import math
+    import numbers
+
+    try:
+        from mlflow.entities import Metric, Param
+        from mlflow.tracking import MlflowClient
+
+        with short_http_retries():
+            uri, art = resolve_tracking_uri(None, Path.cwd())
+            client = MlflowClient(tracking_uri=uri)
+            exp = ensure_experiment(uri, "hriml-replay", art)
+            rid = client.create_run(exp, run_name=run_name).info.run_id
+            now = int(time.time() * 1000)
+            client.log_batch(rid, params=[Param(k, str(v)[:500]) for k, v in params.items()])
+            finite = [(k, float(v)) for k, v in metrics.items()
+                      if isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))]
+            for i in range(0, len(finite), 1000):
+                client.log_batch(rid, metrics=[Metric(k, v, now, 0) for k, v in finite[i:i + 1000]])
+            client.log_artifacts(rid, str(out))
+            client.set_terminated(rid)
+        return rid
+    except Exception as e:  # noqa: BLE001
+        warn_not_logged("replay", e)
+        return None

@@ -3,7 +3,7 @@
 # late circumvention, 500 ms apart) are trained by Baum-Welch on clean human-human pass-bys (motion-capture-like),
 # then classify QTC chains made from the people tracker's output on simulated robot sensors (a robot driving
 # straight down a corridor, a person circumventing it).
-#   hriml-train task=qtc_hmm                              # the default experiment (about 1 min on 2 CPU cores)
+#   hriml-train task=qtc_hmm                              # the default experiment (about 4 min on 2 CPU cores)
 #   hriml-train task=qtc_hmm qtc_hmm.preset=strands       # the STRANDS library's HMM values instead of the seed's
 #   hriml-train task=qtc_hmm qtc_hmm.tracker.detectors.leg_detector.matching_algorithm=NN
 # The run folder gets qtc_hmm.npz (the classifier), metrics.json, results.{csv,md}, confusion.{csv,md},
