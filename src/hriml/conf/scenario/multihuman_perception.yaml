@@ -19,6 +19,6 @@ operators: null         # preset operator count (seed §3.4); null: the task's (
 threads: 1              # ONNX Runtime intra-op / torch threads
 registration_s: 2.0     # T-pose registration before the task (only when the task has operators)
 camera: {eye: [-1.5, 0.0, 0.5], target: [1.2, 0.0, 0.1], image_size: [455, 256], hfov_deg: 90.0}  # robot_base
-tracker: {zeta_min: 0.2, tau: 60}   # Algorithm 2 / Eq. 9; tau = 60 frames as in the seed §5.4
+tracker: {zeta_min: 0.2, tau: 60, motion_compensation: false}   # Algorithm 2 / Eq. 9, tau = 60 (seed §5.4); true: search lost people where their velocity took them (experiments/tracker)
 association: {alpha_d: 0.3, paf_min: 0.05, order: depth}   # Algorithm 1
 match_m: 0.5            # quality: a perceived person farther than this (mean joint distance) matches nobody
