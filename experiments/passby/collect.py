@@ -16,7 +16,7 @@ for name in ("results.csv", "results.md", "confusion_robot_human_tracked.md", "c
     shutil.copy(d / name, out / name)
 for fig in sorted((d / "figures").glob("*.png")):
     shutil.copy(fig, out / "figures" / fig.name)
-for name, sub in (("online", "online"), ("online_onnx", "online_onnx")):
+for name, sub in (("online", "online"), ("online_onnx", "online_onnx"), ("online_jitter_0.01", "online_jitter_0.01")):
     if (runs / sub / "results.md").is_file():
         shutil.copy(runs / sub / "results.md", out / f"{name}.md")
         shutil.copy(runs / sub / "results.csv", out / f"{name}.csv")

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates experiments/passby/ (the pass-by experiment of seed 003 §III): about 30 min on 2 CPU cores.
+# Regenerates experiments/passby/ (the pass-by experiment of seed 003 §III): about 10 min on 2 CPU cores.
 #   bash experiments/passby/run.sh            # everything
 #   bash experiments/passby/run.sh collect    # only rebuild the tables from the runs in outputs/train/passby
 # Runs (outputs/train/passby/<name>): the default (hriml-train task=qtc_hmm), its ONNX export, the online replay
@@ -15,6 +15,7 @@ declare -A VARIANTS=(
   [quantisation_0.05]="qtc_hmm.qtc.quantisation_threshold=0.05"
   [tracker_NN]="qtc_hmm.tracker.bayes_people_tracker.detectors.leg_detector.matching_algorithm=NN qtc_hmm.tracker.bayes_people_tracker.detectors.upper_body_detector.matching_algorithm=NN"
   [legs_only]="qtc_hmm.detectors=[leg_detector]"
+  [mocap_jitter_0.01]="qtc_hmm.mocap_jitter_m=0.01"
 )
 if [[ "${1:-}" != "collect" ]]; then
   [[ -f $R/default/qtc_hmm.npz ]] || hriml-train task=qtc_hmm hydra.run.dir=$R/default
@@ -26,5 +27,9 @@ if [[ "${1:-}" != "collect" ]]; then
   for name in "${!VARIANTS[@]}"; do
     [[ -f $R/$name/metrics.json ]] || hriml-train task=qtc_hmm ${VARIANTS[$name]} hydra.run.dir=$R/$name
   done
+fi
+if [[ "${1:-}" != "collect" ]]; then  # online with the classifier trained on noisier (1 cm) human-human data
+  hriml-replay scenario=passby_online scenario.classifier=$R/mocap_jitter_0.01/qtc_hmm.npz scenario.n_per_class=25 \
+    hydra.run.dir=$R/online_jitter_0.01
 fi
 python experiments/passby/collect.py "$R" experiments/passby

@@ -2,8 +2,8 @@
 
 Six QTC_C HMMs, one per (side, timing) of a pass-by encounter (``left``/``right`` x ``early``/``mid``/``late``
 circumvention, 500 ms apart), are trained by Baum-Welch (:class:`hriml.qsr.hmm.QTCClassifier`) on clean,
-motion-capture-like *human-human* pass-bys (:func:`hriml.data.pedestrians.make_passby`), as the seed's
-models were. They then classify chains made from the *people tracker's output* on simulated robot sensors
+motion-capture-like *human-human* pass-bys (:func:`hriml.data.pedestrians.make_passby`, 2 mm per-sample
+noise, ``mocap_jitter_m``), as the seed's models were. They then classify chains made from the *people tracker's output* on simulated robot sensors
 (:mod:`hriml.sensing.people_detectors` -> :class:`hriml.perception.people_tracker.PeopleTracker`) while a
 robot drives straight down a corridor and a person circumvents it, as in the seed's trial. The side of an
 encounter is the side of the most likely of the six models (``decide_side_by: max_model``) or of the larger
@@ -37,9 +37,13 @@ SIDES = ("left", "right")
 TIMINGS = ("early", "mid", "late")
 LABELS = tuple(f"{s}_{t}" for s in SIDES for t in TIMINGS)
 TEST_SETS = ("human_human", "robot_human_truth", "robot_human_tracked")
+#: per-sample noise (m) of the human-human training pass-bys at 50 Hz: optical motion capture's millimetres. The
+#: generator's default of 1 cm, i.i.d. per sample, makes the side symbols flicker while the lateral motion is below
+#: it (training chains of ~51 states instead of ~7, HMMs that no longer show the two paths of the seed's Fig. 8).
+MOCAP_JITTER_M = 0.002
 _QTC_KEYS = {"rate_hz", "quantisation_threshold", "validate", "collapse"}
 _KNOWN = {"preset", "n_train_per_class", "n_test_per_class", "baum_welch", "qtc", "tracker", "detectors",
-          "decide_side_by", "corridor_clutter"}
+          "decide_side_by", "corridor_clutter", "mocap_jitter_m"}
 
 
 @dataclass(frozen=True)
@@ -273,8 +277,9 @@ def run_passby_experiment(cfg_q: dict, seed: int, out_dir: Path) -> dict:
 
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, 0])
-    train = {lab: [passby_chain(make_passby(*lab.split("_"), rng, kind="human_human"), q) for _ in range(n_train)]
-             for lab in LABELS}
+    jitter = cfg_q.get("mocap_jitter_m", MOCAP_JITTER_M)  # None: the generator's default (1 cm)
+    train = {lab: [passby_chain(make_passby(*lab.split("_"), rng, kind="human_human", jitter_m=jitter), q)
+                   for _ in range(n_train)] for lab in LABELS}
     t_data = time.perf_counter() - t0
     t0 = time.perf_counter()
     clf = QTCClassifier(params)
@@ -295,7 +300,7 @@ def run_passby_experiment(cfg_q: dict, seed: int, out_dir: Path) -> dict:
     for lab in LABELS:
         side, timing = lab.split("_")
         for i in range(n_test):
-            hh = make_passby(side, timing, rng_hh, kind="human_human")
+            hh = make_passby(side, timing, rng_hh, kind="human_human", jitter_m=jitter)
             sets["human_human"][0].append(passby_chain(hh, q))
             rh = make_passby(side, timing, rng_rh, kind="robot_human")
             sets["robot_human_truth"][0].append(passby_chain(rh, q))

@@ -3,7 +3,7 @@
 # late circumvention, 500 ms apart) are trained by Baum-Welch on clean human-human pass-bys (motion-capture-like),
 # then classify QTC chains made from the people tracker's output on simulated robot sensors (a robot driving
 # straight down a corridor, a person circumventing it).
-#   hriml-train task=qtc_hmm                              # the default experiment (about 4 min on 2 CPU cores)
+#   hriml-train task=qtc_hmm                              # the default experiment (about 1 min on 2 CPU cores)
 #   hriml-train task=qtc_hmm qtc_hmm.preset=strands       # the STRANDS library's HMM values instead of the seed's
 #   hriml-train task=qtc_hmm qtc_hmm.tracker.detectors.leg_detector.matching_algorithm=NN
 # The run folder gets qtc_hmm.npz (the classifier), metrics.json, results.{csv,md}, confusion.{csv,md},
@@ -26,6 +26,8 @@ qtc_hmm:
     collapse: true
   # tracker: the people tracker's config (conf/people_tracker/default.yaml, the seed's keys), e.g.
   #   qtc_hmm.tracker.bayes_people_tracker.filter_type=EKF
+  mocap_jitter_m: 0.002     # per-sample noise (m) of the human-human training data at 50 Hz: optical motion capture's
+                            #   millimetres; null: the generator's 0.01 m, which makes the side symbols flicker
   corridor_clutter: true    # fixed leg-like clutter along the corridor walls (false positives of the laser)
   detectors: [leg_detector, upper_body_detector]
   decide_side_by: max_model  # max_model: the side of the most likely of the six models; sum: log-sum over each side
