@@ -33,7 +33,8 @@ from hriml.files import atomic_write_text
 log = logging.getLogger("hriml.replay")
 
 SCENARIO_KEYS = {"kind", "name", "classifier", "n_per_class", "seed", "qtc", "tracker", "detectors",
-                 "decide_side_by", "decision_margin", "corridor_clutter", "train_per_class", "preset"}
+                 "decide_side_by", "decision_margin", "corridor_clutter", "train_per_class", "preset",
+                 "mocap_jitter_m"}
 
 
 def _run_config(classifier: Path) -> dict | None:
@@ -90,7 +91,8 @@ def _classifier(scn: dict, out: Path):
         log.info("passby_online: no classifier given: training six HMMs on %d human-human chains each", n)
         run_passby_experiment({"preset": scn.get("preset", "seed"), "n_train_per_class": n, "n_test_per_class": 1,
                                "qtc": scn.get("qtc"), "tracker": scn.get("tracker"), "detectors": scn.get("detectors"),
-                               "corridor_clutter": scn.get("corridor_clutter", True)}, int(scn.get("seed", 0)),
+                               "corridor_clutter": scn.get("corridor_clutter", True),
+                               "mocap_jitter_m": scn.get("mocap_jitter_m", 0.01)}, int(scn.get("seed", 0)),
                               out / "classifier")
         path = out / "classifier" / "qtc_hmm.npz"
     path = Path(str(path)).expanduser()

@@ -10,6 +10,8 @@ name: passby_online
 classifier: null        # qtc_hmm.npz (hriml-train task=qtc_hmm) or its .onnx (hriml-export); null: train one here
 train_per_class: 60     # only with classifier=null: human-human chains per model
 preset: seed            # only with classifier=null: HMM preset (seed | strands)
+mocap_jitter_m: 0.01    # only with classifier=null: training-data noise; 1 cm, not task=qtc_hmm's 2 mm: models that
+                        #   saw noise like the tracker's do not guess a side before the person moves (experiments/passby)
 n_per_class: 10         # robot-human encounters per (side, timing)
 seed: 0
 decide_side_by: max_model   # max_model | sum (see hriml.training.qtc_hmm_task.side_of)
