@@ -109,17 +109,15 @@ def _classifier(scn: dict, out: Path):
 
 
 def _decide(ll: np.ndarray, labels: list[str], how: str, margin: float) -> str:
-    """The side whose best model (``max_model``) or log-sum (``sum``) beats the other side's by at least
+    """The side whose score (:func:`hriml.training.qtc_hmm_task.side_scores`) beats the other side's by at least
     ``margin`` nats (a likelihood ratio of ``exp(margin)``), else ``"undecided"``: before the person moves
     aside both sides explain the chain equally well, and a tie is no decision."""
-    from scipy.special import logsumexp
+    from hriml.training.qtc_hmm_task import SIDES, side_scores
 
-    sides = np.array([lab.split("_")[0] for lab in labels])
-    agg = np.max if how == "max_model" else logsumexp
-    left, right = float(agg(ll[sides == "left"])), float(agg(ll[sides == "right"]))
+    left, right = side_scores(ll[None], labels, how)[0]
     if abs(left - right) < margin or not np.isfinite(left - right):
         return "undecided"
-    return "left" if left > right else "right"
+    return SIDES[0] if left > right else SIDES[1]
 
 
 def run_encounter(pb, scorer, labels, settings, tracker_cfg, detectors, clutter, how: str, margin: float,

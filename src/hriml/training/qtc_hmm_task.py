@@ -199,17 +199,21 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     return float(ci.low), float(ci.high)
 
 
-def side_of(ll: np.ndarray, labels: list[str], how: str) -> np.ndarray:
-    """Decided side per chain from log-likelihoods ``(N, M)`` of the models ``labels``."""
+def side_scores(ll: np.ndarray, labels: list[str], how: str) -> np.ndarray:
+    """Per chain, the score of each side in ``SIDES`` order, ``(N, 2)``, from log-likelihoods ``(N, M)`` of the
+    models ``labels``: the side's best model (``max_model``) or the log-sum-exp over its models (``sum``)."""
     from scipy.special import logsumexp
 
+    agg = {"max_model": np.max, "sum": logsumexp}.get(how)
+    if agg is None:
+        raise ValueError(f"qtc_hmm.decide_side_by: expected max_model or sum, got {how!r}")
     sides = np.array([lab.split("_")[0] for lab in labels])
-    if how == "max_model":
-        return sides[np.argmax(ll, axis=1)]
-    if how == "sum":
-        per = np.stack([logsumexp(ll[:, sides == s], axis=1) for s in SIDES], axis=1)
-        return np.array(SIDES)[np.argmax(per, axis=1)]
-    raise ValueError(f"qtc_hmm.decide_side_by: expected max_model or sum, got {how!r}")
+    return np.stack([agg(ll[:, sides == s], axis=1) for s in SIDES], axis=1)
+
+
+def side_of(ll: np.ndarray, labels: list[str], how: str) -> np.ndarray:
+    """Decided side per chain from log-likelihoods ``(N, M)`` of the models ``labels``."""
+    return np.array(SIDES)[np.argmax(side_scores(ll, labels, how), axis=1)]
 
 
 def score_set(clf, chains: list[np.ndarray], truth: list[str], how: str) -> dict:
@@ -226,8 +230,8 @@ def score_set(clf, chains: list[np.ndarray], truth: list[str], how: str) -> dict
     n = len(chains)
     k_side = int((pred_side == true_side).sum())
     lo, hi = clopper_pearson(k_side, n)
-    per_timing = {tm: float(np.mean(pred_side[[c.endswith(tm) for c in truth]] ==
-                                    true_side[[c.endswith(tm) for c in truth]])) * 100 for tm in TIMINGS}
+    timing = np.array([c.split("_")[1] for c in truth])
+    per_timing = {tm: 100.0 * float(np.mean(pred_side[timing == tm] == true_side[timing == tm])) for tm in TIMINGS}
     return {"n": n, "no_chain": int(n - sum(ok)), "side_accuracy": 100.0 * k_side / max(n, 1),
             "side_ci_low": 100.0 * lo, "side_ci_high": 100.0 * hi,
             "class_accuracy": 100.0 * float(np.mean(pred_cls == np.array(truth, dtype=object))),
