@@ -23,7 +23,7 @@ from collections import deque
 
 import numpy as np
 
-__all__ = ["correspondence_cost", "correspondence_cost_matrix", "SkeletonTracker"]
+__all__ = ["correspondence_cost", "correspondence_cost_matrix", "mean_joint_distances", "SkeletonTracker"]
 
 
 def correspondence_cost(a: np.ndarray, b: np.ndarray, alpha_a: np.ndarray, alpha_b: np.ndarray) -> float:
@@ -55,6 +55,16 @@ def correspondence_cost_matrix(
         raise ValueError(
             f"correspondence_cost_matrix: alpha_A, alpha_B must be {A.shape[:2]}, {B.shape[:2]}, got {wA.shape}, {wB.shape}"
         )
+    return _cost_matrix(np.where(wA[..., None], A, 0.0), np.where(wB[..., None], B, 0.0), wA, wB)
+
+
+def mean_joint_distances(A: np.ndarray, B: np.ndarray, present_A: np.ndarray, present_B: np.ndarray) -> np.ndarray:
+    """Eq. 9's cost in any dimension: ``A`` ``(Ka, N, D)``, ``B`` ``(Kb, N, D)`` (3D metres, 2D pixels, ...),
+    presence ``(Ka, N)``, ``(Kb, N)`` -> ``(Ka, Kb)`` mean joint distance over the joints present in both,
+    ``inf`` where a pair shares none. Absent joints may hold NaN. For matching people to ground truth
+    (``hriml.training.pose3d_module.match_people``, ``hriml.sim.perception_replay``)."""
+    A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
+    wA, wB = np.asarray(present_A, dtype=bool), np.asarray(present_B, dtype=bool)
     return _cost_matrix(np.where(wA[..., None], A, 0.0), np.where(wB[..., None], B, 0.0), wA, wB)
 
 

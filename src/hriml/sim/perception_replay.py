@@ -97,10 +97,11 @@ def _match(true: np.ndarray, pred: np.ndarray, match_m: float) -> list[tuple[int
     """Hungarian pairs ``(true i, pred k, mean joint distance m)`` with distance < ``match_m``."""
     from scipy.optimize import linear_sum_assignment
 
+    from hriml.perception.skeleton_tracker import mean_joint_distances
+
     if not len(true) or not len(pred):
         return []
-    d = np.linalg.norm(true[:, None] - pred[None], axis=-1)  # (P, P', J)
-    C = np.nanmean(np.where(np.isfinite(d), d, np.nan), axis=-1)
+    C = mean_joint_distances(true, pred, np.isfinite(true).all(-1), np.isfinite(pred).all(-1))
     C = np.where(np.isfinite(C), C, 1e6)
     rows, cols = linear_sum_assignment(C)
     return [(int(i), int(k), float(C[i, k])) for i, k in zip(rows, cols) if C[i, k] < match_m]

@@ -208,15 +208,12 @@ def match_people(true_2d: np.ndarray, true_ok: np.ndarray, pred_2d: np.ndarray, 
     further than ``match_px`` apart are dropped."""
     from scipy.optimize import linear_sum_assignment
 
-    P, Q = len(true_2d), len(pred_2d)
-    if P == 0 or Q == 0:
+    from hriml.perception.skeleton_tracker import mean_joint_distances
+
+    if len(true_2d) == 0 or len(pred_2d) == 0:
         return []
-    C = np.full((P, Q), 1e6)
-    for i in range(P):
-        for j in range(Q):
-            both = true_ok[i] & pred_ok[j]
-            if both.any():
-                C[i, j] = float(np.linalg.norm(true_2d[i, both] - pred_2d[j, both], axis=-1).mean())
+    C = mean_joint_distances(true_2d, pred_2d, true_ok, pred_ok)
+    C = np.where(np.isfinite(C), C, 1e6)
     rows, cols = linear_sum_assignment(C)
     return [(int(i), int(j)) for i, j in zip(rows, cols) if C[i, j] <= match_px]
 
