@@ -132,9 +132,10 @@ def test_user_options_apply_to_the_other_kinds(action_ckpt, pose3d_ckpt, tmp_pat
 
 def test_bad_files_are_one_clear_error_naming_them(tmp_path):
     junk = tmp_path / "junk.pt"
-    junk.write_bytes(os.urandom(256))
-    with pytest.raises(ValueError, match=rf"ckpt={junk}: not a readable PyTorch checkpoint.*expected a checkpoint"):
-        export(_cfg(junk))
+    for k in range(60):  # random bytes trip torch.load in several ways (UnpicklingError, IndexError, KeyError, ...)
+        junk.write_bytes(np.random.default_rng(k).bytes(256))
+        with pytest.raises(ValueError, match=rf"ckpt={junk}: not a readable PyTorch checkpoint.*expected a checkpoint"):
+            export(_cfg(junk))
     other = tmp_path / "other.pt"
     torch.save({"kind": "someone.else/3", "state_dict": {}}, other)
     with pytest.raises(ValueError, match=rf"ckpt={other}: unknown model kind 'someone.else/3'.*{POSE3D_KIND}"):

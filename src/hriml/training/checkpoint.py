@@ -25,7 +25,9 @@ def load_checkpoint(path: str | Path) -> dict:
         raise FileNotFoundError(f"ckpt={p}: no such checkpoint file")
     try:
         ckpt = torch.load(p, map_location="cpu", weights_only=True)
-    except (RuntimeError, pickle.UnpicklingError, zipfile.BadZipFile, EOFError, OSError) as e:
+    # arbitrary bytes make the legacy unpickler fail in many ways (IndexError, KeyError, UnicodeDecodeError, ...)
+    except (RuntimeError, pickle.UnpicklingError, zipfile.BadZipFile, EOFError, OSError, ValueError, IndexError,
+            KeyError) as e:
         raise ValueError(f"ckpt={p}: not a readable PyTorch checkpoint ({type(e).__name__}: {str(e)[:200]})") from None
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
         raise ValueError(f"ckpt={p}: not a Lightning checkpoint (no state_dict)")
