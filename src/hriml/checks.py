@@ -8,7 +8,12 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # annotations only
     import numpy as np
 
-__all__ = ["finite_number", "points3"]
+__all__ = ["NonFiniteError", "finite_number", "points3"]
+
+
+class NonFiniteError(ValueError):
+    """A model or computation produced NaN or infinity where a number was due: a diverged run, corrupt
+    weights, an overflow. Never a score: the caller stops (a sweep objective turns it into ``+inf``)."""
 
 
 def finite_number(what: str, value, low: float | None = None, strict: bool = False) -> float:

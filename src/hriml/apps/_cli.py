@@ -6,7 +6,46 @@ import functools
 import os
 import sys
 
-USER_ERRORS = (ValueError, FileNotFoundError, KeyError)
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
+
+# OmegaConf's errors (a missing mandatory value such as ``ckpt=???``, an interpolation to a missing key)
+# are what a user typed or left out, not bugs: one line too.
+USER_ERRORS = (ValueError, FileNotFoundError, KeyError, OmegaConfBaseException)
+
+_TYPE_NAMES = {int: "a whole number", float: "a number", str: "a string", bool: "true or false", type(None): "null"}
+
+
+def _matches(value, types) -> bool:
+    types = types if isinstance(types, tuple) else (types,)
+    if isinstance(value, bool):
+        return bool in types
+    if float in types and isinstance(value, int):
+        return True
+    return isinstance(value, types)
+
+
+def check_config_types(cfg: DictConfig, types: dict) -> None:
+    """One ValueError naming the first key of ``types`` (dotted, e.g. ``trainer.max_steps``) whose value in
+    ``cfg`` is not of its type(s): ``seed=abc`` fails before any data is loaded, naming ``seed``. Keys absent
+    from ``cfg`` are skipped; a missing mandatory value raises OmegaConf's error (a user error too)."""
+    for key, want in types.items():
+        if OmegaConf.select(cfg, key, default="__absent__", throw_on_missing=True) == "__absent__":
+            continue
+        value = OmegaConf.select(cfg, key)
+        if not _matches(value, want):
+            wants = want if isinstance(want, tuple) else (want,)
+            expected = " or ".join(_TYPE_NAMES.get(t, t.__name__) for t in wants)
+            raise ValueError(f"{key}={value!r}: expected {expected}")
+
+
+def _message(e: BaseException) -> str:
+    if isinstance(e, MissingMandatoryValue):
+        key = getattr(e, "full_key", None) or "a key"
+        return f"{key} is required and was not given (add {key}=... to the command line)"
+    if isinstance(e, OmegaConfBaseException):
+        return str(e).splitlines()[0]
+    return str(e.args[0] if isinstance(e, KeyError) and e.args else e)
 
 
 def user_errors(prog: str):
@@ -23,8 +62,7 @@ def user_errors(prog: str):
             except USER_ERRORS as e:
                 if os.environ.get("HRIML_DEBUG"):
                     raise
-                msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-                print(f"{prog}: error: {msg}", file=sys.stderr, flush=True)
+                print(f"{prog}: error: {_message(e)}", file=sys.stderr, flush=True)
                 sys.exit(2)
 
         return inner

@@ -25,9 +25,12 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from hriml.apps._cli import user_errors
+from hriml.apps._cli import check_config_types, user_errors
 
 log = logging.getLogger("hriml.evaluate")
+
+EVALUATE_TYPES = {"ckpt": str, "threads": (int, type(None)), "radius": float, "beam_width": (int, type(None)),
+                  "split": str}
 
 
 def evaluate(cfg: DictConfig) -> dict:
@@ -36,12 +39,14 @@ def evaluate(cfg: DictConfig) -> dict:
     from hriml.runtime.predictor import load_predictor
     from hriml.training.evaluation import atomic_write_text, evaluate_forecaster, plot_results, write_results
 
+    check_config_types(cfg, EVALUATE_TYPES)
+    # every mandatory key (data.paths of data=bvh / csv) is checked before the model is loaded
+    data_cfg = OmegaConf.to_container(cfg.data, resolve=True, throw_on_missing=True)
     threads = int(cfg.threads) if cfg.get("threads") else None
     if threads:
         torch.set_num_threads(threads)
     # a .ckpt -> PyTorch (the module itself is evaluated), an .onnx from hriml-export -> ONNX Runtime
     model = load_predictor(cfg.ckpt, threads=threads)  # name, fps, t_in, t_out, layout: the model's
-    data_cfg = OmegaConf.to_container(cfg.data, resolve=True)
     # the checkpoint decides the model's rate, window and layout
     data_cfg.update(fps=model.fps, past_s=model.t_in / model.fps, future_s=model.t_out / model.fps, layout=model.layout)
     dm = instantiate(data_cfg, _convert_="all")

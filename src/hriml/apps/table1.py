@@ -40,6 +40,11 @@ ROW_TITLES = {
 }
 
 
+def diverged_jobs(sweep_dirs: list[Path]) -> list[str]:
+    """The job folders of ``sweep_dirs`` whose model diverged (``diverged.json``, objective +inf): never a row."""
+    return [str(f.parent) for d in sweep_dirs if d.is_dir() for f in sorted(d.rglob("diverged.json"))]
+
+
 def collect(sweep_dirs: list[Path]) -> list[dict]:
     jobs = []
     for d in sweep_dirs:
@@ -158,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as e:
         print(f"hriml-table1: error: {e}", file=sys.stderr)
         return 2
+    diverged = diverged_jobs(args.sweeps)
     table, raw, fps = build_table(jobs, repeats=args.repeats)
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "results.csv", table.to_csv(index=False))
@@ -179,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.repeats} calls after warm-up, seed-0 checkpoint; {cpu_name()}, torch {torch.__version__}. "
         "ONNX Runtime figures belong to the runtime benchmark.",
         "- Hidden sizes keep the ratios of the paper's 'Number of GRUs' column, scaled by 1/20 for the CPU.",
+        *([f"- **{len(diverged)} job(s) diverged** and are not in the table: {', '.join(diverged)}."] if diverged else []),
         "",
         table.drop(columns=["model"]).to_markdown(index=False),
         "",

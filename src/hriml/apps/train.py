@@ -12,15 +12,26 @@ from __future__ import annotations
 
 import json
 import logging
+import math
+import sys
 import time
 from pathlib import Path
 
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from lightning.pytorch.utilities.exceptions import SIGTERMException
 from omegaconf import DictConfig, OmegaConf
 
-from hriml.apps._cli import user_errors
+from hriml.apps._cli import check_config_types, user_errors
+from hriml.checks import NonFiniteError
+from hriml.files import atomic_write_text
+
+#: Keys whose type a typo would otherwise reveal late, with a message that does not name them.
+TRAIN_TYPES = {"seed": int, "threads": (int, type(None)), "trainer.max_steps": int,
+               "trainer.val_check_interval": (int, float, type(None)), "data.batch_size": int, "optim.lr": float,
+               "optim.weight_decay": float, "data.fps": float}
 
 log = logging.getLogger("hriml.train")
 
@@ -79,7 +90,7 @@ def lightning_trainer(cfg: DictConfig, run_dir: Path):
         log.info("MLflow: %s (experiment %s)", uri, cfg.logger.experiment_name)
     callbacks = [instantiate(c) for c in cfg.callbacks.values()]
     for c in callbacks:
-        if hasattr(c, "dirpath") and hasattr(c, "save_last"):
+        if hasattr(c, "dirpath"):  # ModelCheckpoint (best.ckpt) and LastCheckpoint (last.ckpt)
             c.dirpath = str(run_dir / "checkpoints")
     trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks, default_root_dir=str(run_dir))
     return trainer, mlf, callbacks
@@ -98,8 +109,6 @@ def train(cfg: DictConfig) -> dict:
     run_dir = run_dir_of(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
     logging.getLogger("lightning.pytorch").propagate = False
-    from hriml.files import atomic_write_text
-
     atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     L.seed_everything(int(cfg.seed), workers=True)
     if cfg.get("threads"):
@@ -123,7 +132,7 @@ def train_forecast(cfg: DictConfig) -> dict:
     from hydra.utils import instantiate
 
     from hriml.training.checkpoint import load_forecast_module
-    from hriml.training.evaluation import atomic_write_text, evaluate_forecaster, plot_results, write_results
+    from hriml.training.evaluation import evaluate_forecaster, plot_results, write_results
 
     run_dir = run_dir_of(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -179,8 +188,6 @@ def log_run_to_mlflow(mlf, run_dir: Path, metrics: dict, files, figures) -> dict
     to ``metrics`` and ``<run_dir>/metrics.json`` rewritten. Returns the metrics."""
     import math
 
-    from hriml.files import atomic_write_text
-
     client, rid = mlf.experiment, mlf.run_id
     for k, v in metrics.items():
         if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
@@ -208,14 +215,43 @@ def _flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
+def _in_multirun() -> bool:
+    try:
+        return HydraConfig.get().mode == RunMode.MULTIRUN
+    except ValueError:  # no Hydra app
+        return False
+
+
+def _diverged(cfg: DictConfig, error: NonFiniteError) -> float:
+    """A sweep job whose model diverged: logged loudly, recorded in ``<run>/diverged.json``, objective ``+inf``."""
+    run_dir = run_dir_of(cfg)
+    log.error("DIVERGED: %s; this job's sweep objective is +inf (%s)", error, run_dir)
+    atomic_write_text(run_dir / "diverged.json", json.dumps({"status": "diverged", "error": str(error)}, indent=2))
+    return math.inf
+
+
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")
 @user_errors("hriml-train")
 def main(cfg: DictConfig) -> float:
-    metrics = train(cfg)
+    """Train; return the sweep objective (the task's headline metric; ``+inf`` when not finite). A diverged model (non-finite loss or predictions)
+    ends a single run with an error (exit 2); in a multirun (``-m``) the job returns ``+inf`` instead, so the
+    sweep goes on and never picks it, and its folder holds ``diverged.json``. SIGTERM saves ``last.ckpt`` and
+    exits 143."""
+    check_config_types(cfg, TRAIN_TYPES)
+    try:
+        metrics = train(cfg)
+    except NonFiniteError as e:
+        if _in_multirun():
+            return _diverged(cfg, e)
+        raise
+    except SIGTERMException:
+        log.error("hriml-train: stopped by SIGTERM; resume with hydra.run.dir=%s ckpt_path=last", run_dir_of(cfg))
+        sys.exit(143)
     for key in ("model/mpjpe_mm_1000", "depth/mpjpe_mm", "accuracy"):  # the sweep objective of each task
         if key in metrics:
-            return float(metrics[key])
-    return float("nan")
+            value = float(metrics[key])
+            return value if math.isfinite(value) else math.inf
+    return math.inf
 
 
 if __name__ == "__main__":

@@ -15,7 +15,11 @@ Conventions (the ones the BVH format leaves open are stated here):
   are added to it (``"add"``, the CC_Base files); each joint map carries its default.
 - ``world`` frame: metres, z up. BVH is y up, so ``(x, y, z)_bvh -> (x, -z, y)_world``: the proper
   rotation :data:`BVH_TO_WORLD` (+90 degrees about x, determinant +1, so left stays left).
-- A ``Frame Time`` within 0.01 % of ``1/N`` (files store ``0.0083333``) gives ``fps = N`` exactly.
+- A ``Frame Time`` within 0.01 % of ``1/N`` (files store ``0.0083333``) gives ``fps = N`` exactly;
+  ``load_bvh`` refuses one outside 1-1000 FPS (``hriml.data.plausibility``), and a resampling to more than
+  100 frames per file frame, before allocating it.
+- A ``nan``/``inf`` channel value makes the joints it moves missing (NaN, confidence 0) in that frame;
+  ``load_bvh`` logs one warning with the count and the first frame and channel.
 
 Why not a library: of the two installed BVH parsers, pybvh 0.9.0 is vectorised (0.04 s for the 2752
 frames of ``cmu_01_01``, as fast as this module) and agrees with this module's FK to 1e-9 of a unit on
@@ -29,10 +33,11 @@ is ~50 lines of NumPy, vectorised over frames, and visits only the joints a map 
 from __future__ import annotations
 
 import itertools
+import logging
 import numbers
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -45,8 +50,11 @@ from hriml.data.joint_maps import (
     get_joint_map,
     make_joint_map,
 )
+from hriml.data.plausibility import ARM_LENGTH_RANGE_M, FRAME_RATE_RANGE_HZ, in_range, median_arm_length
 from hriml.data.sequence import MotionSequence, resample
-from hriml.skeleton import Layout, get_layout
+from hriml.skeleton import get_layout
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "BVH_TO_WORLD",
@@ -66,8 +74,6 @@ BVH_TO_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 _CHANNELS = {
     f"{a}{k}".lower(): (k, a.upper()) for a in "xyz" for k in ("position", "rotation")
 }
-#: Human arm length (shoulder-elbow + elbow-wrist, metres) outside which a unit scale is called wrong.
-ARM_LENGTH_RANGE_M = (0.25, 1.2)
 
 
 @dataclass(frozen=True)
@@ -422,18 +428,33 @@ def _resolve_map(joint_map: str | Mapping | JointMap, bvh: BvhFile, scale: float
         raise ValueError(f"load_bvh({path!r}): {e}") from None
 
 
-def _median_arm_length(poses: np.ndarray, lay: Layout) -> float | None:
-    lengths = []
-    for side in ("r", "l"):
-        try:
-            s, e, w = (lay.index(f"{side}_{j}") for j in ("shoulder", "elbow", "wrist"))
-        except KeyError:
-            continue
-        arm = np.linalg.norm(poses[:, s] - poses[:, e], axis=-1) + np.linalg.norm(poses[:, e] - poses[:, w], axis=-1)
-        arm = arm[np.isfinite(arm)]
-        if arm.size:
-            lengths.append(float(np.median(arm)))
-    return float(np.mean(lengths)) if lengths else None
+def _channel_name(bvh: BvhFile, column: int) -> str:
+    """``"joint channel"`` of motion column ``column``."""
+    for jt in bvh.joints:
+        if jt.column <= column < jt.column + len(jt.channels):
+            return f"{jt.name} {jt.channels[column - jt.column]}"
+    return f"column {column}"
+
+
+def _non_finite_as_missing(bvh: BvhFile) -> tuple[BvhFile, int, str]:
+    """``bvh`` with its nan/inf channel values set to NaN (so FK makes the joints they move NaN), the number
+    of frames that held one, and where the first is (frame and channel)."""
+    bad = ~np.isfinite(bvh.motion)
+    if not bad.any():
+        return bvh, 0, ""
+    frame, column = (int(i) for i in np.argwhere(bad)[0])
+    first = f"frame {frame}, channel {_channel_name(bvh, column)!r} = {float(bvh.motion[frame, column])!r}"
+    return replace(bvh, motion=np.where(bad, np.nan, bvh.motion)), int(bad.any(axis=1).sum()), first
+
+
+def _check_frame_rate(bvh: BvhFile) -> None:
+    lo, hi = FRAME_RATE_RANGE_HZ
+    if not in_range(bvh.fps, FRAME_RATE_RANGE_HZ):
+        raise ValueError(
+            f"{bvh.info.path}: 'Frame Time: {bvh.info.frame_time:g}' gives {bvh.fps:.3g} FPS, outside the "
+            f"{lo:g}-{hi:g} FPS of a motion recording: the header is wrong (Frame Time is seconds per frame; "
+            "check_units=False loads it anyway)"
+        )
 
 
 def load_bvh(
@@ -454,11 +475,17 @@ def load_bvh(
     ``scale``: metres per file unit, overriding the map's default. ``fps``: resample to this rate
     (:func:`hriml.data.sequence.resample`); ``None`` keeps the file's rate. ``root_offset``: override the
     map's root convention (``"replace"`` or ``"add"``). ``check_units``: refuse a result whose arms
-    (shoulder-elbow-wrist) are not 0.25-1.2 m long, which catches a wrong unit scale.
+    (shoulder-elbow-wrist) are not 0.25-1.2 m long, which catches a wrong unit scale, and a ``Frame Time``
+    giving a rate outside 1-1000 FPS (:mod:`hriml.data.plausibility`).
+
+    A ``nan``/``inf`` channel value makes the joints that channel moves missing (NaN, confidence 0) in
+    its frame, and logs one warning naming the file, the number of such frames and the first (frame and
+    channel); ``meta["non_finite_frames"]`` keeps the count.
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` naming the file for: not a BVH or a
     truncated header, a MOTION block with fewer/more frames or values than declared, a joint the map
-    needs that the file lacks, a bad unit scale, an unknown layout or map.
+    needs that the file lacks, a bad unit scale or frame rate, an unknown layout or map, a resampling to
+    ``fps`` of more than 100 frames per file frame.
     """
     if scale is not None:
         scale = check_scale(scale, f"load_bvh({str(path)!r})")
@@ -471,6 +498,9 @@ def load_bvh(
 
     bvh = read_bvh(path)
     where = bvh.info.path
+    if check_units:
+        _check_frame_rate(bvh)
+    bvh, n_bad, first_bad = _non_finite_as_missing(bvh)
     jm = _resolve_map(joint_map, bvh, scale)
     scale_m = jm.scale if scale is None else scale
     mode = jm.root_offset if root_offset is None else root_offset
@@ -498,8 +528,17 @@ def load_bvh(
         if src:
             poses[:, k] = world[:, [col[n] for n in src]].mean(axis=1)
 
+    if n_bad:
+        mapped = [k for k, j in enumerate(lay.joints) if sources[j]]
+        n_missing = int((~np.isfinite(poses[:, mapped]).all(axis=(1, 2))).sum())
+        log.warning(
+            "%s: %d of %d frames hold nan/inf channel values (first: %s); the joints they move are missing "
+            "(NaN, confidence 0): %d frame(s) of the %s poses miss a joint",
+            where, n_bad, len(poses), first_bad, n_missing, lay.name,
+        )
+
     if check_units:
-        arm = _median_arm_length(poses, lay)
+        arm = median_arm_length(poses, lay)
         lo, hi = ARM_LENGTH_RANGE_M
         if arm is not None and not lo <= arm <= hi:
             raise ValueError(
@@ -521,6 +560,7 @@ def load_bvh(
             "file_fps": bvh.fps,
             "file_frame_time": bvh.info.frame_time,
             "file_frames": bvh.info.n_frames,
+            "non_finite_frames": n_bad,
             "bvh_joints": {j: list(s) if s else None for j, s in sources.items()},
             "frame": "world: metres, z up; (x, y, z)_bvh -> (x, -z, y)",
         },

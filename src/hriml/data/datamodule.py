@@ -3,11 +3,14 @@
 Sources:
 - ``synthetic`` (the embedded default): the INHARD-like generator of ``hriml.data.synthetic``, split by subject.
 - ``bvh``: a user's BVH files (``paths``) read with a joint map (``cmu``, ``cc_base``, ``pymo``, ``inhard``, ``auto``).
-- ``csv``: a user's CSV files of timestamped joint columns (``<joint>_x, <joint>_y, <joint>_z``).
+- ``csv``: a user's CSV files of timestamped joint columns (``<joint>_x, <joint>_y, <joint>_z``), in ``units``
+  (default ``m``) with timestamps in ``time_units`` (default ``s``); a file is split at gaps longer than
+  ``max_gap_s`` (default 1 s) into segments (``hriml.data.csv_loader.load_csv_segments``), so no window spans one.
 - ``inhard``: a downloaded copy of INHARD (``root``): its BVH files, Perception Neuron joint map, split by
   participant (``P01``... in the file names).
 For ``bvh`` and ``csv`` every file is a test sequence (evaluation); to train on them, set ``val_files`` and
-``test_files`` to the names (stems) held out.
+``test_files`` to the names (stems) held out. ``check_units`` (``bvh``, ``csv``, ``inhard``; default true): the
+loaders refuse an implausible body size or frame rate (``hriml.data.plausibility``), naming the option to fix.
 
 ``observed`` (any source; default ``None`` = off): after resampling and layout conversion, the chosen splits'
 sequences are replayed through the simulated thermal + depth rig (``hriml.data.observed``), and their windows
@@ -27,6 +30,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from hriml.data.resumable import ResumableLoader
+from hriml.data.plausibility import DEFAULT_MAX_GAP_S
 from hriml.data.sequence import MotionSequence, resample
 from hriml.data.windows import WindowDataset, frames_for
 
@@ -87,18 +92,14 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
             files = _expand([root], (".bvh",))
         else:
             files = _expand(cfg.get("paths") or [], (".bvh",))
-        seqs = [load_bvh(f, joint_map=cfg.get("joint_map", "auto"), layout=layout, scale=cfg.get("scale")) for f in files]
+        seqs = [load_bvh(f, joint_map=cfg.get("joint_map", "auto"), layout=layout, scale=cfg.get("scale"),
+                         check_units=bool(cfg.get("check_units", True))) for f in files]
         for s, f in zip(seqs, files):
             m = re.search(r"P(\d+)", f.stem)
             s.subject = s.subject or (f"P{int(m.group(1)):02d}" if m and source == "inhard" else f.stem)
         splits = _split_files(seqs, files, cfg)
     elif source == "csv":
-        from hriml.data.csv_loader import load_csv
-
-        files = _expand(cfg.get("paths") or [], (".csv",))
-        seqs = [load_csv(f, layout=layout, time_column=cfg.get("time_column", "timestamp")) for f in files]
-        for s, f in zip(seqs, files):
-            s.subject = s.subject or f.stem
+        seqs, files = _load_csv_files(_expand(cfg.get("paths") or [], (".csv",)), layout, cfg)
         splits = _split_files(seqs, files, cfg)
     else:
         raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv or inhard")
@@ -106,6 +107,23 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
     if observed is not None:
         splits = observe_splits(splits, observed["rig"], observed["splits"], observed["seed"], observed["distance_m"])
     return splits
+
+
+def _load_csv_files(files: list[Path], layout: str, cfg: dict) -> tuple[list[MotionSequence], list[Path]]:
+    """Every segment of every CSV file (split at gaps of more than ``max_gap_s``), and the file of each."""
+    from hriml.data.csv_loader import load_csv_segments
+
+    seqs, owners = [], []
+    for f in files:
+        for s in load_csv_segments(
+            f, layout=layout, time_column=cfg.get("time_column", "timestamp"), units=cfg.get("units", "m"),
+            time_units=cfg.get("time_units", "s"), max_gap_s=cfg.get("max_gap_s", DEFAULT_MAX_GAP_S),
+            check_units=bool(cfg.get("check_units", True)),
+        ):
+            s.subject = s.subject or f.stem
+            seqs.append(s)
+            owners.append(f)
+    return seqs, owners
 
 
 def _split_files(seqs, files, cfg) -> dict[str, list[MotionSequence]]:
@@ -127,6 +145,11 @@ class ForecastDataModule(L.LightningDataModule):
 
     ``observed``: ``None`` (clean inputs) or the rig options of the module docstring; then the chosen splits'
     past windows are what the rig observes and :meth:`axis_scale` is measured on them.
+
+    CSV options (``source="csv"``, see :func:`hriml.data.csv_loader.load_csv_segments`): ``units`` of the
+    coordinates (``m``, ``cm``, ``mm``, ``in``), ``time_units`` of the timestamps (``s``, ``ms``, ``us``,
+    ``ns``), ``max_gap_s`` (a longer step between timestamps starts a new segment; ``None``: never split).
+    ``check_units`` (``bvh``, ``csv``, ``inhard``): refuse an implausible body size or frame rate.
     """
 
     def __init__(
@@ -147,6 +170,10 @@ class ForecastDataModule(L.LightningDataModule):
         joint_map: str = "auto",
         scale: float | None = None,
         time_column: str = "timestamp",
+        units: str = "m",
+        time_units: str = "s",
+        max_gap_s: float | None = DEFAULT_MAX_GAP_S,
+        check_units: bool = True,
         val_files: Sequence[str] | None = None,
         test_files: Sequence[str] | None = None,
         val_subjects: Sequence[str] | None = None,
@@ -158,7 +185,8 @@ class ForecastDataModule(L.LightningDataModule):
 
         self.cfg = dict(
             source=source, fps=fps, layout=layout, synthetic=dict(synthetic or {}), paths=list(paths or []),
-            root=root, joint_map=joint_map, scale=scale, time_column=time_column, val_files=val_files,
+            root=root, joint_map=joint_map, scale=scale, time_column=time_column, units=units, time_units=time_units,
+            max_gap_s=max_gap_s, check_units=check_units, val_files=val_files,
             test_files=test_files, val_subjects=val_subjects, test_subjects=test_subjects,
             observed=observed_options(observed),  # a bad key fails here, not after the data are loaded
         )
@@ -207,8 +235,19 @@ class ForecastDataModule(L.LightningDataModule):
         return DataLoader(self.dataset(split), batch_size=bs, shuffle=shuffle, num_workers=self.num_workers,
                           drop_last=shuffle, persistent_workers=self.num_workers > 0)
 
+    def _batches_trained(self) -> int | None:
+        """Batches the attached trainer has trained on (``None`` without one): where the shuffled order resumes."""
+        trainer = self.trainer
+        if trainer is None:
+            return None
+        return int(trainer.global_step) * int(trainer.accumulate_grad_batches)
+
     def train_dataloader(self) -> DataLoader:
-        return self._loader("train", True)
+        """Shuffled full batches in an order fixed by the seed (``torch.initial_seed()``, set by ``seed``) and the
+        epoch, resumed mid-epoch after a kill (:class:`~hriml.data.resumable.ResumableLoader`)."""
+        return ResumableLoader(self.dataset("train"), self.batch_size, seed=torch.initial_seed() % 2**31,
+                               progress=self._batches_trained, num_workers=self.num_workers,
+                               persistent_workers=self.num_workers > 0)
 
     def val_dataloader(self) -> DataLoader:
         return self._loader("val", False)

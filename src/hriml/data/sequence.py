@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from hriml.data.plausibility import check_output_frames
 from hriml.skeleton import check_poses, convert_layout, get_layout
 
 __all__ = ["MotionSequence", "resample"]
@@ -74,12 +75,19 @@ def resample(seq: MotionSequence, fps: float) -> MotionSequence:
     Used to bring INHARD's (and the synthetic generator's) 120 FPS down to the model's 15 FPS. Frame ``k``
     of the output is at ``k / fps`` seconds; the output spans the input's duration. A NaN joint stays NaN
     (with confidence 0) wherever either neighbouring input frame is NaN.
+
+    Refuses (``ValueError`` naming the sequence, before allocating) an output of more than
+    :data:`~hriml.data.plausibility.MAX_FRAMES_PER_SAMPLE` frames per input frame: an upsampling that
+    large means the input's frame rate is wrong (a BVH ``Frame Time`` of 1e6 s at 15 FPS: 15 M frames).
     """
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"resample: target fps must be positive, got {fps!r}")
     if abs(fps - seq.fps) < 1e-9:
         return seq
-    n_out = int(np.floor(seq.duration * fps + 1e-9)) + 1
+    n_out = check_output_frames(
+        np.floor(seq.duration * fps + 1e-9) + 1, len(seq), f"resample({seq.source or 'sequence'!r}, fps={fps:g})",
+        f"the input is {len(seq)} frames at {seq.fps:g} FPS ({seq.duration:.3g} s): check its frame rate",
+    )
     t_out = np.arange(n_out) / fps
     pos = t_out * seq.fps  # fractional input index
     i0 = np.clip(np.floor(pos).astype(int), 0, len(seq) - 1)

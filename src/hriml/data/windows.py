@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Sequence
 
 import numpy as np
@@ -10,7 +11,12 @@ from torch.utils.data import Dataset
 
 from hriml.data.sequence import MotionSequence
 
-__all__ = ["frames_for", "WindowDataset"]
+__all__ = ["frames_for", "WindowDataset", "DROP_REASONS"]
+
+log = logging.getLogger(__name__)
+
+#: The keys of :attr:`WindowDataset.dropped`, in the order a window is classified.
+DROP_REASONS = ("missing past joints", "missing future joints")
 
 
 def frames_for(seconds: float, fps: float) -> int:
@@ -25,12 +31,22 @@ class WindowDataset(Dataset):
     """All windows of ``t_in + t_out`` consecutive complete frames, every ``stride`` frames.
 
     Items are ``(past, future)`` float32 tensors shaped ``(t_in, J, 3)`` and ``(t_out, J, 3)``. Windows that
-    contain a missing (NaN) joint are skipped and counted in ``n_skipped``: the forecaster cannot take NaN.
+    contain a missing (NaN) joint are skipped: the forecaster cannot take NaN. What was left out is kept:
+
+    - ``dropped``: ``{reason: number of candidate windows}`` with the keys of :data:`DROP_REASONS`, always
+      both, zero included: ``"missing past joints"`` (a frame of the past window misses a joint) and
+      ``"missing future joints"`` (the past is complete, a future frame misses a joint). Each dropped
+      window is counted once, under the first reason that applies.
+    - ``n_skipped``: their sum; ``n_candidates``: all windows the sequences' lengths allow (kept + dropped).
+    - ``n_short``: sequences shorter than one window (``t_in + t_out`` frames), which give no candidate.
+
+    When any window is dropped or any sequence is too short, one warning is logged naming the dataset
+    (``name``) with these counts.
 
     Observed inputs: a sequence whose ``meta["observed"]`` holds an array shaped like its ``poses`` (what a
     sensing rig delivers, frame-aligned, see ``hriml.data.observed``) gives ``(observed past, clean future)``
     items: the past window is read from ``meta["observed"]``, the future from ``poses``. A window is then
-    valid when all its frames are complete in both arrays.
+    valid when all its frames are complete in both arrays (a frame missing in either counts as missing).
     """
 
     def __init__(self, seqs: Sequence[MotionSequence], t_in: int, t_out: int, stride: int = 1, name: str = "data"):
@@ -53,28 +69,45 @@ class WindowDataset(Dataset):
         # the past windows' source: the observed inputs where a sequence has them, else its own poses
         self._past = [None if o is None else torch.from_numpy(np.ascontiguousarray(o)) for o in observed]
         self.observed = any(o is not None for o in observed)
-        index, skipped = [], 0
+        index: list[tuple[int, int]] = []
+        self.dropped = dict.fromkeys(DROP_REASONS, 0)
+        self.n_short = 0
         for k, s in enumerate(seqs):
             if len(s) < span:
+                self.n_short += 1
                 continue
             ok = np.isfinite(s.poses).all(axis=(1, 2))
             if observed[k] is not None:
                 ok &= np.isfinite(observed[k]).all(axis=(1, 2))
-            # a window is valid when all of its frames are complete: count bad frames with a cumulative sum
-            bad = np.concatenate([[0], np.cumsum(~ok)])
-            for start in range(0, len(s) - span + 1, stride):
-                if bad[start + span] - bad[start] == 0:
-                    index.append((k, start))
-                else:
-                    skipped += 1
+            index += self._windows(k, ok, stride)
+        self.n_skipped = sum(self.dropped.values())
+        self.n_candidates = len(index) + self.n_skipped
         if not index:
             longest = max(len(s) for s in seqs)
             raise ValueError(
                 f"{name}: no complete window of {self.t_in}+{self.t_out} frames at {self.fps:g} FPS "
-                f"(longest sequence has {longest} frames, {skipped} windows had missing joints)"
+                f"(longest sequence has {longest} frames; {self._drop_text()})"
             )
+        if self.n_skipped or self.n_short:
+            log.warning("%s: %d of %d windows of %d+%d frames kept; %s", name, len(index), self.n_candidates,
+                        self.t_in, self.t_out, self._drop_text())
         self._index = np.asarray(index, dtype=np.int64)
-        self.n_skipped = skipped
+
+    def _windows(self, k: int, ok: np.ndarray, stride: int) -> list[tuple[int, int]]:
+        """Starts of the complete windows of sequence ``k`` (``ok``: its complete frames); the others are
+        counted in ``self.dropped``."""
+        # frames missing a joint before a frame, by a cumulative sum: a range [a, b) is complete when equal
+        bad = np.concatenate([[0], np.cumsum(~ok)])
+        starts = np.arange(0, len(ok) - self.t_in - self.t_out + 1, stride)
+        past_bad = bad[starts + self.t_in] > bad[starts]
+        future_bad = ~past_bad & (bad[starts + self.t_in + self.t_out] > bad[starts + self.t_in])
+        self.dropped["missing past joints"] += int(past_bad.sum())
+        self.dropped["missing future joints"] += int(future_bad.sum())
+        return [(k, int(a)) for a in starts[~past_bad & ~future_bad]]
+
+    def _drop_text(self) -> str:
+        parts = [f"{n} dropped for {reason}" for reason, n in self.dropped.items()]
+        return ", ".join(parts) + f", {self.n_short} sequence(s) shorter than a window"
 
     def __len__(self) -> int:
         return len(self._index)

@@ -12,9 +12,10 @@ The YAML structure is the seed's (and STRANDS ``bayes_people_tracker/config/dete
           matching_algorithm: 'NNJPDA'   # NN | NNJPDA
 
 plus optional keys (all with defaults, sources given in :class:`TrackerConfig`): ``std_limit``,
-``gate_probability``, ``creation`` (``seq_size``, ``seq_time``, ``max_link_distance``), per-detector
-``seq_size`` / ``seq_time`` (as STRANDS' ``addDetectorModel``), ``jpda`` (``detection_probability``,
-``clutter_density``, ``min_probability``, ``max_cluster_tracks``, ``max_cluster_detections``),
+``gate_probability``, ``creation`` (``seq_size``, ``seq_time``, ``max_link_distance``,
+``max_pending_chains``), per-detector ``seq_size`` / ``seq_time`` (as STRANDS' ``addDetectorModel``),
+``jpda`` (``detection_probability``, ``clutter_density``, ``min_probability``, ``max_cluster_tracks``,
+``max_cluster_detections``),
 ``ukf`` (``alpha``, ``beta``, ``kappa``) and ``initial_std`` (``position``, ``velocity``).
 ``association_algorithm`` is accepted as a synonym of ``matching_algorithm`` (the seed's prose uses that
 name) and ``observation_model`` may be given but must be ``CARTESIAN`` (the only model implemented).
@@ -23,6 +24,7 @@ name) and ``observation_model`` may be given but must be ``CARTESIAN`` (the only
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -42,6 +44,14 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'} and finite, got {value!r}")
     return v
+
+
+def _integer(name: str, value: Any, lo: int) -> int:
+    """``value`` as an int >= ``lo``; a bool, a non-integral number, a string or None is one ValueError."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or int(value) != value or value < lo:
+        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+    return int(value)
 
 
 def _pair(name: str, value: Any) -> tuple[float, float]:
@@ -111,6 +121,12 @@ class TrackerConfig:
       defaults (minimum chain length; maximum time between consecutive detections of the chain).
     - ``max_link_distance=None``: consecutive chained detections must be within the Mahalanobis gate
       under R_1 + R_2 (bayestracking ``createTracks``); a number (m) adds a Euclidean limit as well.
+    - ``max_pending_chains=1000``: ours (the C++ keeps every chain). At most this many creation chains are
+      stored; beyond it the least supported (fewest detections) are dropped first, then among equals those
+      with the oldest last detection, then the most recently started (counted in
+      ``PeopleTracker.stats["chains_dropped"]``). Without a bound, clutter grows the chain table by every
+      unmatched detection of every message within ``seq_time``. 1000 is ~20 times what 50 detections per
+      message at 25 Hz keep within the default 0.2 s.
     - ``init_pos_std=0.2`` m, ``init_vel_std=1.0`` m/s: STRANDS ``MTRK::initialize`` (Cartesian).
     - ``init_from_chain_noise=True``: ours; the initial variances are at least those implied by the chain
       (position: R_last; velocity (last - first) / span: (R_first + R_last) / span^2). With fast detectors
@@ -132,6 +148,7 @@ class TrackerConfig:
     seq_size: int = 5
     seq_time: float = 0.2
     max_link_distance: float | None = None
+    max_pending_chains: int = 1000
     init_pos_std: float = 0.2
     init_vel_std: float = 1.0
     init_from_chain_noise: bool = True
@@ -164,12 +181,8 @@ class TrackerConfig:
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         if self.max_link_distance is not None:
             object.__setattr__(self, "max_link_distance", _positive("max_link_distance", self.max_link_distance))
-        for name in ("seq_size", "jpda_max_cluster_tracks", "jpda_max_cluster_detections"):
-            v = getattr(self, name)
-            lo = 2 if name == "seq_size" else 1
-            if isinstance(v, bool) or int(v) != v or v < lo:
-                raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-            object.__setattr__(self, name, int(v))
+        for name in ("seq_size", "max_pending_chains", "jpda_max_cluster_tracks", "jpda_max_cluster_detections"):
+            object.__setattr__(self, name, _integer(name, getattr(self, name), 2 if name == "seq_size" else 1))
         if not isinstance(self.init_from_chain_noise, bool):
             raise ValueError(f"initial_std.from_chain_noise must be a bool, got {self.init_from_chain_noise!r}")
         for name in ("detection_probability", "jpda_min_probability"):
@@ -198,7 +211,8 @@ _TOP_KEYS = {
 _DET_KEYS = {"topic", "cartesian_noise_params", "matching_algorithm", "association_algorithm", "observation_model",
              "seq_size", "seq_time"}
 _SUB_KEYS = {
-    "creation": {"seq_size": "seq_size", "seq_time": "seq_time", "max_link_distance": "max_link_distance"},
+    "creation": {"seq_size": "seq_size", "seq_time": "seq_time", "max_link_distance": "max_link_distance",
+                 "max_pending_chains": "max_pending_chains"},
     "jpda": {"detection_probability": "detection_probability", "clutter_density": "clutter_density",
              "min_probability": "jpda_min_probability", "max_cluster_tracks": "jpda_max_cluster_tracks",
              "max_cluster_detections": "jpda_max_cluster_detections"},

@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
+import numbers
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,6 +101,20 @@ def _positions(name: str, value) -> np.ndarray:
     return a
 
 
+def _threshold(where: str, name: str, value) -> float:
+    """``value`` as a float, which must be a finite real number >= 0 (a 0-d numeric array counts as one).
+
+    Hand-written rather than ``np.isfinite(value)``, which raises TypeError on a string or None and takes
+    True for a number: a string, bool, None, NaN, inf, negative or an array raises one ValueError naming
+    ``name``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value.item()
+    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if not ok or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{where}: {name} must be a finite number >= 0 (metres), got {value!r}")
+    return float(value)
+
+
 def _check_inputs(k_in, l_in, variant, quantisation_threshold, distance_threshold, timestamps):
     if variant not in VARIANTS:
         raise ValueError(f"qtc_states: variant must be one of {VARIANTS}, got {variant!r}")
@@ -108,9 +124,8 @@ def _check_inputs(k_in, l_in, variant, quantisation_threshold, distance_threshol
         raise ValueError(f"qtc_states: k and l must have the same length, got {k.shape[0]} and {lp.shape[0]}")
     if k.shape[0] < 2:
         raise ValueError(f"qtc_states: k and l need at least 2 timestamps, got {k.shape[0]}")
-    for name, value in (("quantisation_threshold", quantisation_threshold), ("distance_threshold", distance_threshold)):
-        if not np.isfinite(value) or value < 0:
-            raise ValueError(f"qtc_states: {name} must be a finite number >= 0, got {value!r}")
+    q = _threshold("qtc_states", "quantisation_threshold", quantisation_threshold)
+    dist = _threshold("qtc_states", "distance_threshold", distance_threshold)
     if timestamps is None:
         t = np.arange(k.shape[0], dtype=float)
     else:
@@ -121,7 +136,7 @@ def _check_inputs(k_in, l_in, variant, quantisation_threshold, distance_threshol
             raise ValueError("qtc_states: timestamps must be finite")
         if not (np.diff(t) > 0).all():
             raise ValueError("qtc_states: timestamps must be strictly increasing (no zero or negative time step)")
-    return k, lp, t
+    return k, lp, t, q, dist
 
 
 def _raw_states(k: np.ndarray, lp: np.ndarray, q: float) -> np.ndarray:
@@ -200,11 +215,11 @@ def qtc_states(
     :param collapse: drop each state equal to the one before it (STRANDS ``no_collapse=False``).
     :param timestamps: ``(T,)`` strictly increasing times of the frames; default ``0, 1, ..., T - 1``.
     :return: the chain; before collapse and validate it has ``T - 1`` states.
-    :raises ValueError: on wrong shapes, lengths, non-finite values, non-increasing timestamps, negative
-        thresholds or an unknown variant.
+    :raises ValueError: on wrong shapes, lengths, non-finite values, non-increasing timestamps, a threshold
+        that is not a finite number >= 0 (string, bool, None, NaN, negative) or an unknown variant.
     """
-    kp, lp, t = _check_inputs(k, l, variant, quantisation_threshold, distance_threshold, timestamps)
-    states = _raw_states(kp, lp, float(quantisation_threshold))
+    kp, lp, t, q, dist = _check_inputs(k, l, variant, quantisation_threshold, distance_threshold, timestamps)
+    states = _raw_states(kp, lp, q)
     stamps = t[1:]
     steps = states.shape[0]
     if variant == "qtcb":
@@ -214,7 +229,7 @@ def qtc_states(
         is_b = np.zeros(steps, dtype=bool)
     else:
         gap = lp[1:] - kp[1:]
-        is_b = np.hypot(gap[:, 0], gap[:, 1]) > distance_threshold
+        is_b = np.hypot(gap[:, 0], gap[:, 1]) > dist
         states[is_b, 2:] = 0
     if collapse:
         keep = _collapse(states, is_b)
@@ -260,6 +275,8 @@ def reference_trace(csv_path, qsr: str, options: dict) -> list[str]:
     known = {"quantisation_factor", "validate", "no_collapse", "distance_threshold", "qsrs_for"}
     if not set(options) <= known:
         raise ValueError(f"reference_trace: unknown options {sorted(set(options) - known)}; expected {sorted(known)}")
+    quantisation = _threshold("reference_trace", "quantisation_factor", options.get("quantisation_factor") or 0.0)
+    distance = _threshold("reference_trace", "distance_threshold", options.get("distance_threshold", 1.22))
     names, a, b = _read_two_agent_csv(csv_path)
     by_name = {names[0]: a, names[1]: b}
     pairs = options.get("qsrs_for") or [(names[0], names[1]), (names[1], names[0])]
@@ -272,8 +289,8 @@ def reference_trace(csv_path, qsr: str, options: dict) -> list[str]:
             by_name[o1],
             by_name[o2],
             QSR_NAMES[qsr],
-            quantisation_threshold=float(options.get("quantisation_factor") or 0.0),
-            distance_threshold=float(options.get("distance_threshold", 1.22)),
+            quantisation_threshold=quantisation,
+            distance_threshold=distance,
             validate=validate,
             collapse=not no_collapse,
             timestamps=frame_times,
@@ -366,9 +383,7 @@ class OnlineQTC:
     """
 
     def __init__(self, quantisation_threshold: float = 0.0, validate: bool = True, collapse: bool = True):
-        if not (np.isfinite(quantisation_threshold) and quantisation_threshold >= 0):
-            raise ValueError(f"quantisation_threshold must be a finite number >= 0, got {quantisation_threshold!r}")
-        self.q = float(quantisation_threshold)
+        self.q = _threshold("OnlineQTC", "quantisation_threshold", quantisation_threshold)
         self.validate, self.collapse = bool(validate), bool(collapse)
         self._prev: np.ndarray | None = None  # (2, 2): k, l at the last sample
         self._last: np.ndarray | None = None  # the last state kept before validate's insertions

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from hriml.files import atomic_write, atomic_write_text
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
 ROWS = ("seq2seq_base", "seq2seq_rc", "seq2seq_rc_bi", "seq2seq_am_rc_bi", "seq2seq_t2v32", "seq2seq_t2v64",
@@ -74,8 +75,6 @@ def realistic_past(n: int, t_in: int, layout: str, seed: int = 0) -> np.ndarray:
 
 
 def write_tables(df: pd.DataFrame, out: Path, meta: dict) -> None:
-    from hriml.files import atomic_write_text
-
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "latency.csv", df.to_csv(index=False))
     atomic_write_text(out / "environment.json", json.dumps(meta, indent=2))
@@ -114,7 +113,8 @@ def plot(df: pd.DataFrame, path: Path, horizon_ms: int = 1000) -> None:
     ax.legend(fontsize=8)
     ax.set_title("eager PyTorch vs ONNX Runtime")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fmt = Path(path).suffix.lstrip(".") or "png"  # the temporary file's suffix is .tmp: name the format
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt))
     plt.close(fig)
 
 

@@ -28,7 +28,8 @@ windows of a seeded synthetic work session, each turned and moved at random — 
 lengths other than the export example (B=2, T=t_in); beam models also run the NumPy beam loop against
 :meth:`Seq2SeqForecaster.beam_search`. Beyond ``tolerance`` (max abs difference, metres) :class:`ParityError`
 names the worst difference and where it is, and no file is written. Files go through temporary files in the
-target folder and ``os.replace``: sidecars first, the forecaster file last, so its presence means a complete,
+target folder and ``os.replace`` (:func:`hriml.files.atomic_path`: the usual ``0666 & ~umask`` permissions, so
+other users can read them): sidecars first, the forecaster file last, so its presence means a complete,
 checked export; a failed export leaves what was there before untouched.
 
 :func:`log_export_to_mlflow` logs an export's files to its checkpoint's MLflow run; ``hriml-export`` uses it
@@ -45,6 +46,7 @@ import tempfile
 import time
 import uuid
 import warnings
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from functools import lru_cache
@@ -54,6 +56,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from hriml.files import atomic_path
 from hriml.runtime.predictor import (
     FORMAT_VERSION,
     META_PREFIX,
@@ -297,6 +300,17 @@ def _finite_or_raise(a: np.ndarray, what: str) -> None:
                           {"graph": what})
 
 
+def _write_together(files: dict[str, Path], data: dict[str, bytes]) -> None:
+    """Write each role's bytes to its file atomically (:func:`hriml.files.atomic_path`): all temporary files
+    first, then the sidecars moved into place and the forecaster last, so its presence means a complete export;
+    on any error no temporary file is left and files not yet replaced keep what they held."""
+    with ExitStack() as stack:  # unwinds last-in first-out: the forecaster, entered first, is replaced last
+        order = ["forecaster", *(r for r in data if r != "forecaster")]
+        temps = {role: stack.enter_context(atomic_path(files[role])) for role in order}
+        for role in order:
+            temps[role].write_bytes(data[role])
+
+
 def export_onnx(ckpt: str | Path, out: str | Path | None = None, opset: int = 17, tolerance: float = 1e-4,
                 batch_sizes=(1, 3, 16), lengths=None, log_to_mlflow: bool = True) -> ExportReport:
     """Export the checkpoint ``ckpt`` to ONNX at ``out`` (default ``<run>/export/<model>.onnx``).
@@ -453,24 +467,11 @@ def _export(ckpt, out, opset, tolerance, batch_sizes, lengths, log_to_mlflow, t0
     nodes = {role: len(m.graph.node) for role, m in models.items()}
     nodes_ort = {role: _ort_nodes(b) for role, b in graphs.items()}
 
-    temps: dict[str, str] = {}
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        for role, m in models.items():
-            fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{files[role].name}.", suffix=".tmp")
-            temps[role] = tmp
-            with os.fdopen(fd, "wb") as f:
-                f.write(m.SerializeToString())
-                f.flush()
-                os.fsync(f.fileno())
-        for role in [r for r in models if r != "forecaster"] + ["forecaster"]:  # the forecaster last
-            os.replace(temps.pop(role), files[role])
+        _write_together(files, {role: m.SerializeToString() for role, m in models.items()})
     except OSError as e:
         raise ValueError(f"out={out}: cannot write the export there ({type(e).__name__}: {e}); "
                          f"pass out=<writable path>.onnx") from None
-    finally:
-        for tmp in temps.values():
-            Path(tmp).unlink(missing_ok=True)
 
     report = ExportReport(checkpoint=ckpt, path=out, files=files, model=name, output="gmm" if gmm else "point",
                           opset=opset, tolerance=float(tolerance), parity=parity, beam_parity=beam_parity,

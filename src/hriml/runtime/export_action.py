@@ -10,7 +10,8 @@ size of ``batch_sizes`` (other than the export example's, 2) on two input sets: 
 seeded :func:`~hriml.data.actions.make_action_dataset` people (with their missing joints), and ``random``,
 Gaussian coordinates with random visibility flags. Beyond ``tolerance`` (max abs difference of the logits)
 :class:`~hriml.runtime.export.ParityError` names the worst case and nothing is written; the file is written
-through a temporary file and ``os.replace`` (:func:`hriml.files.atomic_write`).
+through a temporary file and ``os.replace`` (:func:`hriml.files.atomic_write`: the usual ``0666 & ~umask``
+permissions).
 
 The file carries ``hriml.*`` metadata: ``kind``, ``role`` (``action_classifier``), ``actions`` (JSON, the
 logits' order), ``n_joints``, ``n_features``, ``input`` (how the features are made), ``hidden`` (JSON),
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hriml.files import atomic_write
 from hriml.runtime.export import ParityError, _export_bytes, _ort_nodes, _session
 from hriml.runtime.predictor import FORMAT_VERSION, META_PREFIX
 
@@ -63,7 +65,6 @@ def export_action(net, path, tolerance: float = 1e-5, opset: int = 17, batch_siz
     import onnx
 
     from hriml.data.actions import ACTIONS
-    from hriml.files import atomic_write
     from hriml.training.action_module import MODEL_KIND
 
     path = Path(path)

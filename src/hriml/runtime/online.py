@@ -13,8 +13,13 @@ Timestamps
     Seconds on one monotonic clock, the frame's *capture* time (not its arrival time), the same clock
     as ``clock`` / ``now``. A frame whose timestamp is not later than the newest buffered frame is dropped
     and counted (``n_out_of_order``, ``n_duplicate``; a duplicate keeps the first frame); a non-finite
-    timestamp is refused with ``ValueError``. A frame with no valid joint is counted (``n_empty``) and not
-    buffered: the stream is then as stale as if that frame had not come.
+    timestamp is refused with ``ValueError``, and so is one so large that float64 cannot resolve the model's
+    frames there (its spacing ``math.ulp(t)`` above 1/1000 of a frame period: from 2**39 s, about 5.5e11 s,
+    at 15 FPS; at t ~ 1e18 s consecutive frames would collapse into one time). Storing times relative to the
+    first one would not help: the caller's float has already lost the difference, so the caller must pass
+    seconds since a start time (``time.monotonic()``, or epoch times minus the session's start). A frame with
+    no valid joint is counted (``n_empty``) and not buffered: the stream is then as stale as if that frame had
+    not come.
 Missing joints
     A joint is missing when any of its coordinates is NaN/inf or its confidence is <= 0 (its values are
     then ignored, so a "silent zero" with confidence 0 is harmless).
@@ -23,6 +28,10 @@ Buffer
     one window needs, ``(t_in - 1) / fps + max(max_gap_s, max_missing_joint_s)`` seconds, at up to
     ``max_rate_hz`` [4 x fps = 60 Hz] frames per second, plus 2. A stream faster than ``max_rate_hz`` is
     not refused frame by frame; the window then cannot reach back far enough and ``predict_at`` says so.
+    The numbers that size it are bounded, so no setting allocates without limit: ``max_rate_hz`` at most
+    ``MAX_RATE_HZ`` (1000 Hz; a model's ``fps`` too), ``max_gap_s`` and ``max_missing_joint_s`` at most the
+    longer of ``MIN_GAP_LIMIT_S`` (1 s) and the model's input window ``t_in / fps``; the buffer then holds at
+    most ``1000 x (2 t_in / fps + 1) + 3`` frames. Outside these ranges: ``ValueError`` naming the argument.
 Grid
     The model's input is built on its own grid: ``t_in`` times exactly ``1 / fps`` apart (66.7 ms at
     15 FPS), the last one *at the newest frame's timestamp* ``t_last``, so the last input frame is that
@@ -53,7 +62,10 @@ Staleness and latency compensation
     ``ValueError``, as are negative or non-finite lead times and a ``now`` earlier than ``t_last``.
 Bad input
     A pose not shaped ``(J, 3)`` for the predictor's layout, a confidence not shaped ``(J,)``, a non-finite
-    timestamp, a predictor not satisfying the protocol, bad settings: one ``ValueError`` each.
+    or unresolvably large timestamp, a predictor not satisfying the protocol, bad settings: one ``ValueError``
+    each. A forecast with NaN/inf (a diverged or corrupt model) is refused with
+    :class:`~hriml.runtime.predictor.NonFiniteOutputError` (:func:`~hriml.runtime.predictor.check_finite_output`,
+    shared with the predictors).
 Cost
     ``push`` is O(J). The grid window and the model's forecast are built once per new frame (O(buffer x J),
     the buffer being proportional to ``t_in``) and reused by every ``predict_at`` until the next frame;
@@ -73,6 +85,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hriml.checks import finite_number
+from hriml.runtime.predictor import check_finite_output
 from hriml.skeleton import get_layout
 
 __all__ = [
@@ -82,6 +95,8 @@ __all__ = [
     "GapError",
     "StaleDataError",
     "StreamStatus",
+    "MAX_RATE_HZ",
+    "MIN_GAP_LIMIT_S",
 ]
 
 # the predictor attributes the online predictor uses (``backend`` and ``name`` are read when present)
@@ -90,6 +105,12 @@ _REQUIRED = ("predict", "layout", "n_joints", "fps", "t_in", "t_out")
 # intervals apart (at least one frame missed at the model's rate); diagnostics only
 _FILLED_GAP_FRAMES = 1.5
 _FILLS = ("linear", "hold", "linear_hold")
+# the highest frame rate buffered (and the highest model fps): no pose sensor streams faster
+MAX_RATE_HZ = 1000.0
+# max_gap_s and max_missing_joint_s may be up to the longer of this and the model's input window t_in / fps
+MIN_GAP_LIMIT_S = 1.0
+# a timestamp must resolve this fraction of a model frame period: math.ulp(t) <= it / fps
+_TIME_RESOLUTION = 1e-3
 
 
 class StreamError(RuntimeError):
@@ -163,8 +184,9 @@ def _check_predictor(predictor):
         fps = float(fps)
     except (TypeError, ValueError):
         fps = float("nan")
-    if not (math.isfinite(fps) and fps > 0):
-        raise ValueError(f"OnlinePredictor: predictor.fps must be a finite number > 0, got {predictor.fps!r}")
+    if not (math.isfinite(fps) and 0 < fps <= MAX_RATE_HZ):
+        raise ValueError(f"OnlinePredictor: predictor.fps must be a finite number in (0, {MAX_RATE_HZ:g}] FPS, "
+                         f"got {predictor.fps!r}")
     for name, value in (("t_in", t_in), ("t_out", t_out), ("n_joints", n_joints)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise ValueError(f"OnlinePredictor: predictor.{name} must be an integer >= 1, got {value!r}")
@@ -177,6 +199,15 @@ def _check_predictor(predictor):
 
 def _positive(name: str, value, allow_zero: bool = False) -> float:
     return finite_number(f"OnlinePredictor: {name}", value, 0.0, strict=not allow_zero)
+
+
+def _bounded(name: str, value, high: float, unit: str, why: str, allow_zero: bool = False) -> float:
+    """``_positive`` and at most ``high``; the error names the argument, its value and the allowed range."""
+    v = _positive(name, value, allow_zero)
+    if v > high:
+        low = "[0" if allow_zero else "(0"
+        raise ValueError(f"OnlinePredictor: {name} must be in {low}, {high:g}] {unit} ({why}), got {value!r}")
+    return v
 
 
 class OnlinePredictor:
@@ -199,7 +230,11 @@ class OnlinePredictor:
         Callable returning the current time in seconds on the timestamps' clock (e.g. ``time.monotonic``);
         ``now`` defaults to it.
     max_rate_hz:
-        Highest frame rate the ring buffer is sized for; default ``4 * predictor.fps``.
+        Highest frame rate the ring buffer is sized for; default ``4 * predictor.fps`` (capped at
+        :data:`MAX_RATE_HZ`, 1000 Hz, the largest value allowed).
+
+    ``max_gap_s`` and ``max_missing_joint_s`` are at most the longer of :data:`MIN_GAP_LIMIT_S` (1 s) and the
+    model's input window ``t_in / fps``: they size the ring buffer too.
 
     Poses are in the predictor's coordinate frame (whatever frame the sensor gives, e.g. ``camera`` or
     ``robot_base``, metres); nothing here changes frames.
@@ -210,16 +245,23 @@ class OnlinePredictor:
         self.layout, self.fps, self.t_in, self.t_out = _check_predictor(predictor)
         self.predictor = predictor
         self.n_joints = self.layout.n_joints
-        self.max_gap_s = _positive("max_gap_s", max_gap_s)
+        gap_limit = max(MIN_GAP_LIMIT_S, self.t_in / self.fps)
+        why = (f"the longer of {MIN_GAP_LIMIT_S:g} s and the model's input window, {self.t_in} frames at "
+               f"{self.fps:g} FPS; it sizes the ring buffer")
+        self.max_gap_s = _bounded("max_gap_s", max_gap_s, gap_limit, "s", why)
         self.max_age_s = _positive("max_age_s", max_age_s, allow_zero=True)
-        self.max_missing_joint_s = _positive("max_missing_joint_s", max_missing_joint_s, allow_zero=True)
+        self.max_missing_joint_s = _bounded("max_missing_joint_s", max_missing_joint_s, gap_limit, "s", why,
+                                            allow_zero=True)
         if fill not in _FILLS:
             raise ValueError(f"OnlinePredictor: fill must be one of {list(_FILLS)}, got {fill!r}")
         self.fill = fill
         if clock is not None and not callable(clock):
             raise ValueError(f"OnlinePredictor: clock must be a callable returning seconds, got {clock!r}")
         self.clock = clock
-        self.max_rate_hz = _positive("max_rate_hz", 4.0 * self.fps if max_rate_hz is None else max_rate_hz)
+        rate = min(4.0 * self.fps, MAX_RATE_HZ) if max_rate_hz is None else max_rate_hz
+        self.max_rate_hz = _bounded("max_rate_hz", rate, MAX_RATE_HZ, "Hz",
+                                    "no pose sensor streams faster; it sizes the ring buffer")
+        self._max_time_ulp = _TIME_RESOLUTION / self.fps
         self.history_s = (self.t_in - 1) / self.fps + max(self.max_gap_s, self.max_missing_joint_s)
         self.horizon_s = self.t_out / self.fps
         self.capacity = int(math.ceil(self.history_s * self.max_rate_hz)) + 2
@@ -246,7 +288,8 @@ class OnlinePredictor:
         """Add one sensor frame: ``pose`` ``(J, 3)`` (metres) captured at time ``t`` (seconds, monotonic).
 
         NaN/inf coordinates or ``confidence[j] <= 0`` mark joint j missing. Out-of-order and duplicate
-        timestamps are dropped and counted, never raised.
+        timestamps are dropped and counted, never raised; a non-finite timestamp, or one too large for float64
+        to resolve the model's frames (see the module docstring), is a ``ValueError``.
         """
         try:
             t = float(t)
@@ -254,6 +297,13 @@ class OnlinePredictor:
             raise ValueError(f"OnlinePredictor.push: timestamp must be a number of seconds, got {t!r}") from None
         if not math.isfinite(t):
             raise ValueError(f"OnlinePredictor.push: timestamp must be finite, got {t!r}")
+        if math.ulp(t) > self._max_time_ulp:
+            raise ValueError(
+                f"OnlinePredictor.push: timestamp t={t!r} s is too large to resolve frames at {self.fps:g} FPS "
+                f"(float64 steps of {math.ulp(t):.3g} s there; at most {self._max_time_ulp:.3g} s, 1/1000 of a "
+                "frame, is needed): pass seconds since a start time (subtract the session's start, or use "
+                "time.monotonic())"
+            )
         J = self.n_joints
         arr = np.asarray(pose)
         if arr.shape != (J, 3) or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
@@ -456,15 +506,14 @@ class OnlinePredictor:
     def _future(self, window: _Window) -> np.ndarray:
         if self._cache_future is None:
             y = np.asarray(self.predictor.predict(window.poses))
+            name = getattr(self.predictor, "name", type(self.predictor).__name__)
             shape = (self.t_out, self.n_joints, 3)
             if y.shape != shape:
                 raise ValueError(
-                    f"OnlinePredictor: predictor {getattr(self.predictor, 'name', type(self.predictor).__name__)!r} "
-                    f"returned shape {y.shape} for a ({self.t_in}, {self.n_joints}, 3) input; the protocol "
-                    f"expects {shape}"
+                    f"OnlinePredictor: predictor {name!r} returned shape {y.shape} for a ({self.t_in}, "
+                    f"{self.n_joints}, 3) input; the protocol expects {shape}"
                 )
-            if not np.isfinite(y).all():
-                raise ValueError("OnlinePredictor: predictor returned NaN/inf poses")
+            check_finite_output(y, f"OnlinePredictor: predictor {name!r}")
             # trajectory at horizons k / fps, k = 0 (the newest input frame) .. t_out
             self._cache_future = np.concatenate([window.poses[-1:].astype(np.float64), y.astype(np.float64)], 0)
         return self._cache_future

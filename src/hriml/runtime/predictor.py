@@ -10,12 +10,16 @@ Evaluation, replay and benchmarks use a forecaster only through :class:`Predicto
 Both backends check the input identically (:func:`check_window`): rank 3 or 4, three coordinates per joint,
 the layout's joint count, at least ``t_in`` frames (the last ``t_in`` are used) with no NaN among them, and
 optionally the frame rate of the caller's stream. Each problem is one ``ValueError`` naming what was expected.
+Both check the output too (:func:`check_finite_output`, shared with the online predictor): a NaN or inf in a
+forecast from finite input means the model diverged or its file is corrupt, and ``predict`` / ``predict_beams``
+raise :class:`NonFiniteOutputError` naming the model instead of returning it.
 
 ONNX files are those written by :func:`hriml.runtime.export.export_onnx`: a full forecaster graph
 ``past (B, T, J, 3) -> future (B, t_out, J, 3)`` with ``hriml.*`` metadata. A mixture (``gmm``) model also has
 two sidecar graphs next to it, ``<stem>.encoder.onnx`` and ``<stem>.decoder_step.onnx``; with a beam width
 above 1 :class:`OnnxPredictor` runs the beam loop of :meth:`Seq2SeqForecaster.beam_search` in NumPy over
-them (:func:`beam_search_numpy`), vectorised over batch x beams.
+them (:func:`beam_search_numpy`), vectorised over batch x beams. An ONNX file of another hriml model (the
+action classifier, the 3D pose CNN, a QTC HMM classifier) is refused naming what it is and what loads it.
 
 Benchmarks: ``OnnxPredictor(path, threads=1)`` pins ORT's intra-op pool to one thread (``threads=None``: ORT's
 default, one per physical core); ``p.session`` is the raw ``onnxruntime.InferenceSession`` and
@@ -32,14 +36,17 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+from hriml.checks import NonFiniteError
 from hriml.skeleton import get_layout
 
 __all__ = [
     "Predictor",
+    "NonFiniteOutputError",
     "TorchPredictor",
     "OnnxPredictor",
     "load_predictor",
     "check_window",
+    "check_finite_output",
     "beam_search_numpy",
     "from_body_numpy",
     "make_session_options",
@@ -117,6 +124,25 @@ def check_window(past: Any, layout: str, t_in: int, fps: float | None = None, mo
         raise ValueError(f"{what}: NaN/inf at {where}frame {T - t_in + t} (of the last {t_in} used), joint "
                          f"{lay.joints[j]!r}; the forecaster needs complete poses (fill gaps first)")
     return x, single
+
+
+class NonFiniteOutputError(NonFiniteError):
+    """A deployed model returned NaN/inf for a finite input: its weights diverged or its file is corrupt
+    (a :class:`~hriml.checks.NonFiniteError`, so a ``ValueError``)."""
+
+
+def check_finite_output(y: np.ndarray, what: str) -> np.ndarray:
+    """Return ``y`` if all its values are finite, else raise :class:`NonFiniteOutputError` naming ``what`` (the
+    model, e.g. ``"model 'seq2seq' (best.ckpt)"``), how many values are NaN/inf and where the first one is."""
+    y = np.asarray(y)
+    finite = np.isfinite(y)
+    if not finite.all():
+        first = tuple(int(i) for i in np.argwhere(~finite)[0])
+        raise NonFiniteOutputError(
+            f"{what} produced non-finite values ({int((~finite).sum())} of {y.size} NaN/inf, the first at index "
+            f"{first} of an output shaped {tuple(y.shape)}) from a finite input: the model has diverged or its "
+            f"file is corrupt; retrain it or re-export it from a good checkpoint")
+    return y
 
 
 def _check_beam(beam_width: int, top_k: int, n_mixtures: int, t_out: int) -> int:
@@ -203,6 +229,12 @@ class _Common:
     n_mixtures: int
     beam_width: int
     config: dict
+    source: str | None
+
+    @property
+    def _what(self) -> str:
+        """The model as errors name it: its name and, when known, its file."""
+        return f"model {self.name!r}" + (f" ({self.source})" if self.source else "")
 
     def _window(self, past, fps):
         return check_window(past, self.layout, self.t_in, fps=fps, model_fps=self.fps)
@@ -211,13 +243,15 @@ class _Common:
         """``(T, J, 3)`` or ``(B, T, J, 3)`` past poses (metres) -> ``(t_out, J, 3)`` / ``(B, t_out, J, 3)``.
 
         Uses the last ``t_in`` frames. ``fps``: the rate of the caller's sequence, checked against the model's.
-        A mixture model with ``beam_width > 1`` returns the best beam's trajectory.
+        A mixture model with ``beam_width > 1`` returns the best beam's trajectory. A NaN/inf in the forecast
+        raises :class:`NonFiniteOutputError` (the model diverged or its file is corrupt).
         """
         x, single = self._window(past, fps)
         if x.shape[0] == 0:
             y = np.zeros((0, self.t_out, self.n_joints, 3), np.float32)
         else:
             y = self._beams(x, self.beam_width, 1)[0][:, 0] if self._use_beam else self._forward(x)
+        check_finite_output(y, self._what)
         return y[0] if single else y
 
     def predict_beams(self, past, top_k: int = 1, beam_width: int | None = None,
@@ -225,7 +259,8 @@ class _Common:
         """Mixture models: the ``top_k`` best beams ``(B, top_k, t_out, J, 3)`` and their log-likelihood
         scores ``(B, top_k)``, best first (without the batch axis for a single window).
 
-        ``beam_width`` defaults to this predictor's (the model config's unless given to the loader).
+        ``beam_width`` defaults to this predictor's (the model config's unless given to the loader). NaN/inf
+        in the beams or scores raises :class:`NonFiniteOutputError`.
         """
         if self.output != "gmm":
             raise ValueError(f"predict_beams needs a mixture-output model (output: gmm); {self.name} has "
@@ -234,6 +269,8 @@ class _Common:
                             self.t_out)
         x, single = self._window(past, fps)
         traj, scores = self._beams(x, width, top_k)
+        check_finite_output(traj, f"{self._what}, beam search,")
+        check_finite_output(scores, f"{self._what}, beam scores,")
         return (traj[0], scores[0]) if single else (traj, scores)
 
     @property
@@ -348,15 +385,64 @@ def _open_session(path: Path, threads: int | None, what: str = "ONNX file"):
         raise ValueError(f"{path}: not a loadable {what} ({type(e).__name__}: {msg})") from None
 
 
+# the graph interface of hriml-export's 3D pose CNN (hriml.runtime.export_pose3d), for files without metadata
+_POSE3D_INTERFACE = (["image"], ["heatmaps", "pafs", "locmaps"])
+
+
+def _other_hriml_models() -> dict[str, tuple[str, str]]:
+    """``hriml.kind`` of every other hriml ONNX export -> (what it is, what loads it)."""
+    from hriml.qsr.hmm_onnx import KIND as QTC_KIND
+    from hriml.training.action_module import MODEL_KIND as ACTION_KIND
+    from hriml.training.pose3d_module import MODEL_KIND as POSE3D_KIND
+
+    return {
+        ACTION_KIND: ("an hriml action classifier", "run it with onnxruntime on rows of "
+                      "hriml.models.action.features_2d, or give its .pt checkpoint to "
+                      "hriml.perception.chain.PerceptionChain(action=...)"),
+        POSE3D_KIND: ("an hriml 3D pose CNN", "load it with hriml.perception.chain.PerceptionChain(cnn=<this file>)"),
+        QTC_KIND: ("an hriml QTC HMM classifier", "load it with hriml.qsr.hmm_onnx.OnnxQTCClassifier"),
+    }
+
+
+def _graph_interface(session) -> tuple[list[str], list[str]]:
+    return [i.name for i in session.get_inputs()], [o.name for o in session.get_outputs()]
+
+
+def _refuse_other_models(cmap: dict[str, str], session, path: Path | str, forecaster_kind: str) -> None:
+    """Raise naming what the file is when it is another hriml model: by its ``hriml.kind``, or, for a 3D pose
+    CNN exported without metadata, by its graph interface (when ``session`` is given)."""
+    kind = cmap.get(f"{META_PREFIX}kind")
+    if kind is None and session is not None and _graph_interface(session) == _POSE3D_INTERFACE:
+        from hriml.training.pose3d_module import MODEL_KIND as POSE3D_KIND
+
+        what, how = _other_hriml_models()[POSE3D_KIND]
+        raise ValueError(f"{path}: is {what} (input 'image', outputs heatmaps, pafs, locmaps; exported without "
+                         f"hriml metadata), not a pose forecaster; {how}")
+    if kind is None or kind == forecaster_kind:
+        return
+    others = _other_hriml_models()
+    if kind in others:
+        what, how = others[kind]
+        raise ValueError(f"{path}: is {what} (kind {kind!r}), not a pose forecaster (kind {forecaster_kind!r}); "
+                         f"{how}")
+    raise ValueError(f"{path}: an hriml model of kind {kind!r}, not a pose forecaster (kind {forecaster_kind!r})")
+
+
 def read_metadata(session_or_map, path: Path | str) -> dict[str, str]:
-    """The ``hriml.*`` metadata of a session (or a ``custom_metadata_map``), prefix stripped; names the
-    first missing required key."""
-    cmap = session_or_map if isinstance(session_or_map, dict) else \
-        session_or_map.get_modelmeta().custom_metadata_map
+    """The ``hriml.*`` metadata of a session (or a ``custom_metadata_map``), prefix stripped.
+
+    Names the first missing required key; says what the file is when it is another hriml model (the action
+    classifier, the 3D pose CNN, a QTC HMM classifier) and that it has no hriml metadata when it has none.
+    """
+    from hriml.training.forecast_module import MODEL_KIND
+
+    session = None if isinstance(session_or_map, dict) else session_or_map
+    cmap = session_or_map if session is None else session.get_modelmeta().custom_metadata_map
+    _refuse_other_models(cmap, session, path, MODEL_KIND)
     meta = {k[len(META_PREFIX):]: v for k, v in cmap.items() if k.startswith(META_PREFIX)}
     if not meta:
-        raise ValueError(f"{path}: no hriml metadata (missing key {META_PREFIX}format_version); an ONNX model "
-                         f"not written by hriml-export cannot be used as a forecaster")
+        raise ValueError(f"{path}: no hriml metadata (missing key {META_PREFIX}format_version): not an ONNX file "
+                         f"written by hriml-export, so it cannot be used as a pose forecaster")
     for key in REQUIRED_METADATA:
         if key not in meta:
             raise ValueError(f"{path}: hriml metadata incomplete: missing key {META_PREFIX}{key}")
@@ -413,11 +499,6 @@ def _parse_meta(meta: dict[str, str], path: Path) -> dict:
         )
     except (ValueError, TypeError, KeyError) as e:
         raise ValueError(f"{path}: unreadable hriml metadata ({type(e).__name__}: {e})") from None
-    from hriml.training.forecast_module import MODEL_KIND
-
-    if out["kind"] != MODEL_KIND:
-        raise ValueError(f"{path}: expected an hriml pose-forecaster export (kind {MODEL_KIND!r}), "
-                         f"found kind {out['kind']!r}")
     try:
         lay = get_layout(out["layout"])
     except KeyError as e:

@@ -3,10 +3,16 @@
 Checkpoints are Lightning checkpoints written by ``hriml-train``; Lightning writes them atomically (the
 bytes are serialised first, then written inside an fsspec transaction that moves a temporary file into
 place), so a killed run leaves its previous ``last.ckpt`` intact.
+
+A checkpoint is data, never code: the tensors load with ``weights_only=True``, the hyper-parameters are
+checked as a config's are (:class:`~hriml.training.forecast_module.ForecastModule`), and the network is built
+only from hriml's registry (:func:`~hriml.models.registry.build_forecast_net`), never from whatever
+``_target_`` the file names.
 """
 
 from __future__ import annotations
 
+import inspect
 import pickle
 import zipfile
 from pathlib import Path
@@ -43,7 +49,15 @@ def load_forecast_module(path: str | Path) -> ForecastModule:
             f"ckpt={path}: expected an hriml pose-forecaster checkpoint (kind {MODEL_KIND!r}), "
             f"found kind {hp.get('kind')!r}"
         )
-    module = ForecastModule(**hp)
+    hp = {k: v for k, v in hp.items() if k != "kind"}
+    unknown = sorted(set(hp) - set(inspect.signature(ForecastModule.__init__).parameters))
+    if unknown:
+        raise ValueError(f"ckpt={path}: hyper_parameters {unknown} are not settings of an hriml forecaster")
+    try:
+        module = ForecastModule(**hp)
+    except (ValueError, KeyError, TypeError) as e:  # TypeError: a required setting is missing
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        raise ValueError(f"ckpt={path}: bad hyper_parameters: {msg}") from None
     try:
         module.load_state_dict(ckpt["state_dict"])
     except RuntimeError as e:

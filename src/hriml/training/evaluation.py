@@ -66,14 +66,25 @@ def evaluate_forecaster(
     rows, examples = [], {}
     for name, fn in methods.items():
         pred, target, past = _predict(fn, ds, batch_size)
-        mp = mpjpe_per_step(pred, target).numpy()
-        acc = accuracy_per_step(pred, target, radius).numpy()
+        what = f"{name} on {getattr(ds, 'name', None) or 'the evaluation windows'}"
+        mp = mpjpe_per_step(pred, target, what).numpy()
+        acc = accuracy_per_step(pred, target, radius, what).numpy()
         for k in range(t_out):
             rows.append(dict(method=name, step=k + 1, time_ms=1000.0 * (k + 1) / fps, mpjpe_mm=mp[k] * 1000.0,
                              acc_pct=acc[k] * 100.0))
         examples[name] = pred.numpy()
         examples["target"], examples["past"] = target.numpy(), past.numpy()
-    return {"per_step": pd.DataFrame(rows), "examples": examples, "n_windows": len(ds), "radius": radius}
+    dropped = {k: int(v) for k, v in (getattr(ds, "dropped", None) or {}).items()}
+    return {"per_step": pd.DataFrame(rows), "examples": examples, "n_windows": len(ds), "radius": radius,
+            "dropped": dropped, "n_short": int(getattr(ds, "n_short", 0))}
+
+
+def windows_note(result: dict) -> str:
+    """``"120 windows."``, or with what the data lacked: ``"120 windows (15 dropped for missing past joints)."``"""
+    parts = [f"{n} dropped for {reason}" for reason, n in (result.get("dropped") or {}).items() if n]
+    if result.get("n_short"):
+        parts.append(f"{result['n_short']} sequence(s) shorter than one window")
+    return f"{result['n_windows']} windows" + (f" ({'; '.join(parts)})." if parts else ".")
 
 
 def summary_table(per_step: pd.DataFrame, fps: float, horizons_ms=HORIZONS_MS) -> pd.DataFrame:
@@ -108,11 +119,13 @@ def write_results(result: dict, out_dir: str | Path, fps: float, extra: dict | N
     summary = summary_table(per_step, fps)
     atomic_write_text(out_dir / "metrics.csv", per_step.to_csv(index=False))
     atomic_write_text(out_dir / "summary.csv", summary.to_csv(index=False))
-    md = [f"# {title or 'Forecast evaluation'}", "", f"{result['n_windows']} windows.", horizon_note(fps),
+    md = [f"# {title or 'Forecast evaluation'}", "", windows_note(result), horizon_note(fps),
           ACCURACY_DEFINITION.format(radius_cm=result["radius"] * 100) + ".", "",
           summary.to_markdown(index=False, floatfmt=".1f"), ""]
     atomic_write_text(out_dir / "summary.md", "\n".join(md))
-    metrics = {"n_windows": result["n_windows"], "fps": fps, "radius_m": result["radius"], **(extra or {})}
+    metrics = {"n_windows": result["n_windows"], "fps": fps, "radius_m": result["radius"],
+               "windows_dropped": result.get("dropped", {}), "sequences_too_short": result.get("n_short", 0),
+               **(extra or {})}
     for _, row in summary.iterrows():
         for k, v in row.items():
             if k != "method":

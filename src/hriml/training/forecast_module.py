@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import lightning as L
 import torch
-from hydra.utils import instantiate
 
+from hriml.checks import NonFiniteError, finite_number
 from hriml.models.pose_forecaster import PoseForecaster
+from hriml.models.registry import build_forecast_net
 from hriml.models.seq2seq import gmm_nll
 from hriml.skeleton import get_layout
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
@@ -24,6 +27,11 @@ class ForecastModule(L.LightningModule):
     adds ``nll_weight`` times the mixture NLL. Adam at the seed's lr, decayed by a cosine schedule over
     ``max_steps`` unless ``scheduler="none"``.
     Validation logs MPJPE in mm at the seed's horizons (``val/mpjpe_mm_1000`` selects the best checkpoint).
+
+    Every hyper-parameter is checked here, so a config and a checkpoint are held to the same rules; ``net``
+    builds only a registered network (:func:`~hriml.models.registry.build_forecast_net`). A non-finite training
+    loss or validation error stops the run with :class:`~hriml.checks.NonFiniteError` (a diverged run is
+    never scored or kept as "best").
     """
 
     def __init__(
@@ -45,20 +53,12 @@ class ForecastModule(L.LightningModule):
         input_noise_m=None,
     ):
         super().__init__()
-        if input_noise_m is not None:
-            noise = [float(v) for v in input_noise_m]
-            if len(noise) != 3 or any(not (v >= 0) for v in noise):
-                raise ValueError("augment.input_noise_m: expected three standard deviations >= 0 in metres "
-                                 f"(body lateral, forward, up), got {input_noise_m!r}")
-            input_noise_m = noise if any(noise) else None
-        if scheduler not in ("cosine", "none"):
-            raise ValueError(f"optim.scheduler must be cosine or none, got {scheduler!r}")
-        if loss not in ("mse", "mpjpe"):
-            raise ValueError(f"model.loss must be mse or mpjpe, got {loss!r}")
+        input_noise_m = _noise(input_noise_m)
+        _check_hparams(layout, t_in, t_out, fps, scale, lr, weight_decay, scheduler, loss)
         self.save_hyperparameters()
         n_features = get_layout(layout).n_joints * 3
-        network = instantiate(net, n_features=n_features, t_out=t_out, _convert_="all")
-        self.forecaster = PoseForecaster(network, layout, canonicalize, [float(s) for s in scale], t_in=t_in)
+        network = build_forecast_net(net, n_features=n_features, t_out=int(t_out))
+        self.forecaster = PoseForecaster(network, layout, canonicalize, [float(s) for s in scale], t_in=int(t_in))
         self._val = None
 
     @property
@@ -98,6 +98,9 @@ class ForecastModule(L.LightningModule):
 
     def training_step(self, batch, batch_idx):
         loss = self._loss(*batch)
+        if not torch.isfinite(loss):
+            raise NonFiniteError(f"training diverged at step {self.global_step}: train/loss is {float(loss.detach())} "
+                                 f"(optim.lr={self.hparams.lr:g}); lower the learning rate or check the data")
         self.log("train/loss", loss, prog_bar=True)
         return loss
 
@@ -118,6 +121,9 @@ class ForecastModule(L.LightningModule):
         if not v or v["n"] == 0:
             return
         per_step = v["err"] / v["n"]
+        if not bool(torch.isfinite(per_step).all()):
+            raise NonFiniteError(f"validation at step {self.global_step}: the model's predictions are NaN or "
+                                 "infinite (a diverged run); it is not scored")
         for ms in HORIZONS_MS:
             k = horizon_frame(ms, self.hparams.fps)
             if k <= len(per_step):
@@ -132,3 +138,42 @@ class ForecastModule(L.LightningModule):
         # cosine decay of the seed's lr over the run: the last of 3000 batch-8 steps are not spent at lr 0.005
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=steps)
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+
+
+def _noise(input_noise_m):
+    if input_noise_m is None:
+        return None
+    try:
+        noise = [float(v) for v in input_noise_m]
+    except (TypeError, ValueError):
+        noise = []
+    if len(noise) != 3 or any(not (0 <= v < math.inf) for v in noise):
+        raise ValueError("augment.input_noise_m: expected three standard deviations >= 0 in metres "
+                         f"(body lateral, forward, up), got {input_noise_m!r}")
+    return noise if any(noise) else None
+
+
+def _count(what: str, value, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) or value < low:
+        raise ValueError(f"{what} must be a whole number >= {low}, got {value!r}")
+    return int(value)
+
+
+def _check_hparams(layout, t_in, t_out, fps, scale, lr, weight_decay, scheduler, loss) -> None:
+    """One ValueError naming the first hyper-parameter that no forecaster can have."""
+    get_layout(layout)  # KeyError naming the known layouts
+    _count("t_in (past frames)", t_in, 2)
+    _count("t_out (future frames)", t_out, 1)
+    finite_number("fps", fps, 0.0, strict=True)
+    finite_number("optim.lr", lr, 0.0, strict=True)
+    finite_number("optim.weight_decay", weight_decay, 0.0)
+    try:
+        scales = [float(s) for s in scale]
+    except (TypeError, ValueError):
+        scales = []
+    if len(scales) != 3 or not all(0 < s < math.inf for s in scales):
+        raise ValueError(f"scale: expected three body-frame scales > 0, got {scale!r}")
+    if scheduler not in ("cosine", "none"):
+        raise ValueError(f"optim.scheduler must be cosine or none, got {scheduler!r}")
+    if loss not in ("mse", "mpjpe"):
+        raise ValueError(f"model.loss must be mse or mpjpe, got {loss!r}")

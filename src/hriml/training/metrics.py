@@ -7,6 +7,9 @@
   prints it next to every table.
 - Horizons: future frame ``k`` (1-based) at ``fps`` lies ``k / fps`` seconds ahead; the seed's horizons of
   330, 720 and 1000 ms map at 15 FPS to frames 5 (333 ms), 11 (733 ms) and 15 (1000 ms).
+- Missing data: a NaN *target* joint (a joint the recording lacks) is left out of the mean; a non-finite
+  *prediction* where the target is known is a :class:`~hriml.checks.NonFiniteError` (a diverged or corrupt
+  model is never scored, and never scored as perfect).
 - Baselines: zero-velocity (repeat the last observed pose) and constant-velocity (extrapolate the last
   observed frame-to-frame velocity).
 """
@@ -15,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+
+from hriml.checks import NonFiniteError
 
 __all__ = [
     "HORIZONS_MS",
@@ -37,28 +42,38 @@ def horizon_frame(ms: float, fps: float) -> int:
     return k
 
 
-def _dist(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def _dist(pred: torch.Tensor, target: torch.Tensor, what: str = "prediction") -> tuple[torch.Tensor, torch.Tensor]:
+    """Joint distances ``(..., T, J)`` and the mask of known targets; a non-finite prediction of a known
+    target joint raises :class:`NonFiniteError`."""
     if pred.shape != target.shape:
         raise ValueError(f"prediction shape {tuple(pred.shape)} differs from target shape {tuple(target.shape)}")
-    return torch.linalg.vector_norm(pred - target, dim=-1)  # (..., T, J)
+    known = torch.isfinite(target).all(dim=-1)
+    bad = known & ~torch.isfinite(pred).all(dim=-1)
+    if bool(bad.any()):
+        n, total = int(bad.sum()), int(known.sum())
+        raise NonFiniteError(f"{what}: {n} of {total} predicted joints are NaN or infinite where the truth is "
+                             "known (a diverged or corrupt model); it is not scored")
+    d = torch.linalg.vector_norm(torch.where(known[..., None], pred - target, torch.zeros_like(pred)), dim=-1)
+    return d, known
 
 
-def mpjpe_per_step(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """MPJPE per future frame ``(T,)`` in metres for poses ``(B, T, J, 3)``; NaN targets are ignored."""
-    d = _dist(pred, target)
-    mask = torch.isfinite(d)
-    d = torch.where(mask, d, torch.zeros_like(d))
-    dims = [i for i in range(d.ndim) if i != d.ndim - 2]
-    return d.sum(dim=dims) / mask.sum(dim=dims).clamp_min(1)
+def _per_step(values: torch.Tensor, known: torch.Tensor) -> torch.Tensor:
+    dims = [i for i in range(values.ndim) if i != values.ndim - 2]
+    return values.sum(dim=dims) / known.sum(dim=dims).clamp_min(1)
 
 
-def accuracy_per_step(pred: torch.Tensor, target: torch.Tensor, radius: float = 0.10) -> torch.Tensor:
+def mpjpe_per_step(pred: torch.Tensor, target: torch.Tensor, what: str = "prediction") -> torch.Tensor:
+    """MPJPE per future frame ``(T,)`` in metres for poses ``(B, T, J, 3)``; NaN targets are ignored, a
+    non-finite prediction of a known joint raises :class:`~hriml.checks.NonFiniteError`."""
+    d, known = _dist(pred, target, what)
+    return _per_step(d, known)
+
+
+def accuracy_per_step(pred: torch.Tensor, target: torch.Tensor, radius: float = 0.10,
+                      what: str = "prediction") -> torch.Tensor:
     """Share of predicted joints within ``radius`` metres of the truth, per future frame ``(T,)``."""
-    d = _dist(pred, target)
-    mask = torch.isfinite(d)
-    hit = (d <= radius) & mask
-    dims = [i for i in range(d.ndim) if i != d.ndim - 2]
-    return hit.sum(dim=dims).float() / mask.sum(dim=dims).clamp_min(1)
+    d, known = _dist(pred, target, what)
+    return _per_step(((d <= radius) & known).float(), known)
 
 
 def zero_velocity(past: torch.Tensor, t_out: int) -> torch.Tensor:

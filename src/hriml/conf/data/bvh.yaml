@@ -4,6 +4,7 @@ source: bvh
 paths: ???
 joint_map: auto        # cmu (raw CMU), cc_base (CC_Base rig), pymo, inhard (Perception Neuron), auto
 scale: null            # metres per BVH unit (null: the joint map's default)
+check_units: true      # refuse arms outside 0.25-1.2 m (a wrong scale) or a Frame Time outside 1-1000 FPS
 fps: 15
 past_s: 2.0
 future_s: 1.0

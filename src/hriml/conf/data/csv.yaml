@@ -1,8 +1,12 @@
-# A user's CSV files: a timestamp column (seconds) and <joint>_x, <joint>_y, <joint>_z columns in metres.
+# A user's CSV files: a timestamp column and <joint>_x, <joint>_y, <joint>_z columns (hriml.data.csv_loader).
 _target_: hriml.data.datamodule.ForecastDataModule
 source: csv
 paths: ???
 time_column: timestamp
+units: m               # of the coordinates: m, cm, mm, in
+time_units: s          # of the timestamps: s, ms, us, ns
+max_gap_s: 1.0         # a longer step between two timestamps splits a file into segments (null: never split)
+check_units: true      # refuse a median sample rate outside 1-1000 Hz or a median bone outside 0.004-6 m
 fps: 15
 past_s: 2.0
 future_s: 1.0

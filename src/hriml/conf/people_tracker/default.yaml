@@ -14,6 +14,7 @@ bayes_people_tracker:
     seq_size: 5                 # detections in the chain
     seq_time: 0.2               # max seconds between consecutive detections of the chain
     max_link_distance: null     # optional Euclidean limit (m) on top of the Mahalanobis gate
+    max_pending_chains: 1000    # ours: creation chains kept at most (fewest detections dropped first)
   initial_std:                  # STRANDS MTRK::initialize (Cartesian)
     position: 0.2
     velocity: 1.0

@@ -1,0 +1,60 @@
+"""The forecasting networks hriml builds from a config or a checkpoint, and nothing else.
+
+A checkpoint's ``hyper_parameters.net`` is a ``_target_`` dict written by ``hriml-train``; instantiating it
+with Hydra would let a file choose which Python callable runs (``weights_only=True`` covers the tensors,
+not the constructor). :func:`build_forecast_net` builds only a class registered here, from plain keyword
+values (numbers, strings, booleans, lists of them), and refuses anything else with one clear error. A user's
+own network joins with :func:`register_forecast_net`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from torch import nn
+
+from hriml.models.seq2seq import Seq2SeqForecaster
+
+__all__ = ["FORECAST_NETS", "register_forecast_net", "build_forecast_net"]
+
+FORECAST_NETS: dict[str, type[nn.Module]] = {"hriml.models.seq2seq.Seq2SeqForecaster": Seq2SeqForecaster}
+
+_PLAIN = (bool, int, float, str, type(None))
+
+
+def register_forecast_net(cls: type[nn.Module]) -> type[nn.Module]:
+    """Allow ``cls`` (an ``nn.Module`` taking ``n_features`` and ``t_out``) as a ``net._target_``; returns it."""
+    if not (isinstance(cls, type) and issubclass(cls, nn.Module)):
+        raise ValueError(f"register_forecast_net: expected an nn.Module class, got {cls!r}")
+    FORECAST_NETS[f"{cls.__module__}.{cls.__qualname__}"] = cls
+    return cls
+
+
+def _plain(value: Any) -> bool:
+    if isinstance(value, (list, tuple)):
+        return all(_plain(v) for v in value)
+    return isinstance(value, _PLAIN)
+
+
+def build_forecast_net(spec: dict, what: str = "model.net", **extra) -> nn.Module:
+    """The registered network ``spec["_target_"]`` built with ``spec``'s other keys and ``extra``.
+
+    Refused with ``ValueError`` naming ``what``: a target that is not registered, and any value that is not a
+    plain number, string, boolean or list of them (a nested ``_target_`` dict included).
+    """
+    if not isinstance(spec, dict) or "_target_" not in spec:
+        raise ValueError(f"{what}: expected a dict with a _target_ naming a forecasting network, got {spec!r:.200}")
+    target = spec["_target_"]
+    if target not in FORECAST_NETS:
+        raise ValueError(f"{what}._target_={target!r}: not a forecasting network hriml builds; expected one of "
+                         f"{sorted(FORECAST_NETS)} (register your own with hriml.models.registry.register_forecast_net)")
+    kwargs = {k: v for k, v in spec.items() if not k.startswith("_")}
+    bad = sorted(k for k, v in kwargs.items() if not _plain(v))
+    if bad or set(spec) - set(kwargs) - {"_target_", "_convert_"}:
+        keys = bad or sorted(set(spec) - set(kwargs) - {"_target_"})
+        raise ValueError(f"{what}: keys {keys} are not plain values (numbers, strings, booleans, lists); "
+                         "nothing else is built from a config or a checkpoint")
+    try:
+        return FORECAST_NETS[target](**kwargs, **extra)
+    except TypeError as e:  # an unknown or missing keyword
+        raise ValueError(f"{what}: {target} does not take these settings ({e})") from None
