@@ -5,6 +5,8 @@ optim:
   lr: 0.005
   weight_decay: 0.0
   scheduler: cosine
+augment:
+  input_noise_m: null
 evaluate:
   split: test
   radius: 0.1
@@ -21,6 +23,7 @@ data:
   train_stride: 1
   eval_stride: 5
   num_workers: 0
+  observed: null
   synthetic:
     n_subjects: 16
     sequences_per_subject: 6
@@ -69,9 +72,15 @@ callbacks:
     filename: best
     monitor: val/mpjpe_mm_1000
     mode: min
-    save_last: true
+    save_last: false
     save_top_k: 1
     auto_insert_metric_name: false
+  last_checkpoint:
+    _target_: hriml.training.callbacks.LastCheckpoint
+    every_s: 60
+    every_n_steps: null
+  rng_state:
+    _target_: hriml.training.callbacks.RngState
   progress_bar:
     _target_: lightning.pytorch.callbacks.TQDMProgressBar
     refresh_rate: 25
@@ -80,3 +89,5 @@ logger:
   experiment_name: hriml-forecast
   tracking_uri: null
   run_name: seq2seq_t2v64-s0
+task:
+  name: forecast

@@ -36,12 +36,13 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from hriml import kinds
 from hriml.files import atomic_write
 from hriml.qsr.hmm import QTCClassifier, chain_to_indices
 
 __all__ = ["OnnxParityError", "OnnxQTCClassifier", "export_classifier", "pad_chains"]
 
-KIND = "qtc_hmm"
+KIND = kinds.QTC_HMM
 NEG = -1e30
 TOLERANCES = {"float64": (1e-6, 1e-9), "float32": (1e-3, 1e-5)}
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hriml import kinds
 from hriml.files import atomic_write
 from hriml.runtime.export import ParityError, _export_bytes, _ort_nodes, _session
 from hriml.runtime.predictor import FORMAT_VERSION, META_PREFIX
@@ -65,7 +66,6 @@ def export_action(net, path, tolerance: float = 1e-5, opset: int = 17, batch_siz
     import onnx
 
     from hriml.data.actions import ACTIONS
-    from hriml.training.action_module import MODEL_KIND
 
     path = Path(path)
     if not (isinstance(tolerance, (int, float)) and tolerance >= 0 and np.isfinite(tolerance)):
@@ -107,7 +107,7 @@ def export_action(net, path, tolerance: float = 1e-5, opset: int = 17, batch_siz
                           f"tolerance {tolerance:g} on {worst[0]} inputs at batch {worst[1]}; nothing was written "
                           f"to {path}", parity[worst], {"inputs": worst[0], "batch": worst[1]})
 
-    meta = {"format_version": FORMAT_VERSION, "kind": MODEL_KIND, "role": ROLE,
+    meta = {"format_version": FORMAT_VERSION, "kind": kinds.ACTION_CLASSIFIER, "role": ROLE,
             "actions": json.dumps(list(ACTIONS)), "n_joints": net.n_joints, "n_features": net.n_features,
             "input": "hriml.models.action.features_2d: normalise_2d coordinates (NaN -> 0), visibility flags",
             "hidden": json.dumps(list(net.hidden)), "opset": int(opset), "tolerance": repr(float(tolerance)),

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hriml import kinds
 from hriml.files import atomic_path
 from hriml.runtime.export import ParityError
 from hriml.runtime.predictor import FORMAT_VERSION, META_PREFIX
@@ -42,9 +43,7 @@ class _LastStage(torch.nn.Module):
 
 def _add_metadata(model, in_channels: int, opset: int, tolerance: float, parity_max_abs: float) -> None:
     """Add the ``hriml.*`` metadata of a 3D pose CNN export to the ONNX ``model``."""
-    from hriml.training.pose3d_module import MODEL_KIND
-
-    meta = {"format_version": FORMAT_VERSION, "kind": MODEL_KIND, "role": ROLE, "in_channels": in_channels,
+    meta = {"format_version": FORMAT_VERSION, "kind": kinds.POSE3D, "role": ROLE, "in_channels": in_channels,
             "outputs": json.dumps(list(OUTPUTS)), "opset": int(opset), "tolerance": repr(float(tolerance)),
             "parity_max_abs": repr(float(parity_max_abs)), "torch_version": torch.__version__,
             "exported_at": datetime.now(timezone.utc).isoformat()}

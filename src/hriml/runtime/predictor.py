@@ -36,6 +36,7 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+from hriml import kinds
 from hriml.checks import NonFiniteError
 from hriml.skeleton import get_layout
 
@@ -391,16 +392,12 @@ _POSE3D_INTERFACE = (["image"], ["heatmaps", "pafs", "locmaps"])
 
 def _other_hriml_models() -> dict[str, tuple[str, str]]:
     """``hriml.kind`` of every other hriml ONNX export -> (what it is, what loads it)."""
-    from hriml.qsr.hmm_onnx import KIND as QTC_KIND
-    from hriml.training.action_module import MODEL_KIND as ACTION_KIND
-    from hriml.training.pose3d_module import MODEL_KIND as POSE3D_KIND
-
     return {
-        ACTION_KIND: ("an hriml action classifier", "run it with onnxruntime on rows of "
+        kinds.ACTION_CLASSIFIER: ("an hriml action classifier", "run it with onnxruntime on rows of "
                       "hriml.models.action.features_2d, or give its .pt checkpoint to "
                       "hriml.perception.chain.PerceptionChain(action=...)"),
-        POSE3D_KIND: ("an hriml 3D pose CNN", "load it with hriml.perception.chain.PerceptionChain(cnn=<this file>)"),
-        QTC_KIND: ("an hriml QTC HMM classifier", "load it with hriml.qsr.hmm_onnx.OnnxQTCClassifier"),
+        kinds.POSE3D: ("an hriml 3D pose CNN", "load it with hriml.perception.chain.PerceptionChain(cnn=<this file>)"),
+        kinds.QTC_HMM: ("an hriml QTC HMM classifier", "load it with hriml.qsr.hmm_onnx.OnnxQTCClassifier"),
     }
 
 
@@ -413,9 +410,7 @@ def _refuse_other_models(cmap: dict[str, str], session, path: Path | str, foreca
     CNN exported without metadata, by its graph interface (when ``session`` is given)."""
     kind = cmap.get(f"{META_PREFIX}kind")
     if kind is None and session is not None and _graph_interface(session) == _POSE3D_INTERFACE:
-        from hriml.training.pose3d_module import MODEL_KIND as POSE3D_KIND
-
-        what, how = _other_hriml_models()[POSE3D_KIND]
+        what, how = _other_hriml_models()[kinds.POSE3D]
         raise ValueError(f"{path}: is {what} (input 'image', outputs heatmaps, pafs, locmaps; exported without "
                          f"hriml metadata), not a pose forecaster; {how}")
     if kind is None or kind == forecaster_kind:
@@ -434,11 +429,9 @@ def read_metadata(session_or_map, path: Path | str) -> dict[str, str]:
     Names the first missing required key; says what the file is when it is another hriml model (the action
     classifier, the 3D pose CNN, a QTC HMM classifier) and that it has no hriml metadata when it has none.
     """
-    from hriml.training.forecast_module import MODEL_KIND
-
     session = None if isinstance(session_or_map, dict) else session_or_map
     cmap = session_or_map if session is None else session.get_modelmeta().custom_metadata_map
-    _refuse_other_models(cmap, session, path, MODEL_KIND)
+    _refuse_other_models(cmap, session, path, kinds.FORECASTER)
     meta = {k[len(META_PREFIX):]: v for k, v in cmap.items() if k.startswith(META_PREFIX)}
     if not meta:
         raise ValueError(f"{path}: no hriml metadata (missing key {META_PREFIX}format_version): not an ONNX file "

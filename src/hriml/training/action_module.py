@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, TensorDataset
 
+from hriml import kinds
 from hriml.data.actions import ACTIONS, make_action_dataset
 from hriml.files import atomic_write, atomic_write_text
 from hriml.models.action import ActionClassifier, features_2d
@@ -40,7 +41,7 @@ __all__ = ["ActionModule", "train_action", "train_action_task", "confusion_matri
 
 log = logging.getLogger("hriml.train")
 
-MODEL_KIND = "hriml.action_classifier/1"
+MODEL_KIND = kinds.ACTION_CLASSIFIER
 
 
 class ActionModule(L.LightningModule):

@@ -7,6 +7,7 @@ import math
 import lightning as L
 import torch
 
+from hriml import kinds
 from hriml.checks import NonFiniteError, finite_number
 from hriml.models.pose_forecaster import PoseForecaster
 from hriml.models.registry import build_forecast_net
@@ -16,7 +17,7 @@ from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
 __all__ = ["ForecastModule", "MODEL_KIND"]
 
-MODEL_KIND = "hriml.pose_forecaster/1"
+MODEL_KIND = kinds.FORECASTER
 
 
 class ForecastModule(L.LightningModule):

@@ -35,6 +35,7 @@ import pandas as pd
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from hriml import kinds
 from hriml.data.pose3d_targets import encode_targets
 from hriml.data.scenes import OCCLUSION_BINS, SceneCamera, make_scene_sequence, occlusion_level, render
 from hriml.models.pose3d import Pose3DNet, limbs_of, pose3d_loss
@@ -44,7 +45,7 @@ __all__ = ["MODEL_KIND", "SceneFrames", "Pose3DDataModule", "Pose3DModule", "eva
 
 log = logging.getLogger("hriml.train")
 
-MODEL_KIND = "hriml.pose3d/1"
+MODEL_KIND = kinds.POSE3D
 _SPLIT_OFFSET = {"train": 0, "val": 500_000, "test": 900_000}  # scene seeds of each split never overlap
 
 
