@@ -110,6 +110,19 @@ def test_diverged_run_fails_loudly_and_a_nan_checkpoint_is_not_scored(tmp_path):
         evaluate(ecfg)
 
 
+def test_every_task_stops_on_a_non_finite_loss():
+    from hriml.training.action_module import ActionModule
+    from hriml.training.metrics import check_loss
+
+    assert check_loss(torch.tensor(0.5), 3, 0.01) == 0.5
+    with pytest.raises(NonFiniteError, match=r"training diverged at step 3: train/loss is nan \(lr=0.01\)"):
+        check_loss(torch.tensor(float("nan")), 3, 0.01)
+    action = ActionModule(n_joints=15, hidden=(8, 8, 8, 8))
+    x = torch.full((4, action.net.n_features), float("nan"))
+    with pytest.raises(NonFiniteError, match="training diverged"):
+        action.training_step((x, torch.zeros(4, dtype=torch.long)), 0)
+
+
 def test_a_sweep_gets_inf_for_a_diverged_job_and_goes_on(tmp_path):
     p = _cli("hriml.apps.train", ["-m", *TINY, "trainer.max_steps=6", "trainer.val_check_interval=3",
                                   "optim.lr=1e30,0.005", f"hydra.sweep.dir={tmp_path / 'sweep'}"], tmp_path)

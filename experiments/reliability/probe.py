@@ -269,7 +269,7 @@ CASES = [
         tr = PeopleTracker(TrackerConfig(detectors={"leg_detector": DetectorConfig(name="leg_detector",
                                                                                   noise_xy=(0.2, 0.2), matching_algorithm="NNJPDA")}))
         tr.add_detections(next(iter(tr.config.detectors)), 0.0, np.array([[1.0, float("nan")]]))''',
-       "error", r"positions|finite|NaN"),
+       "error", r"add_detections\(.leg_detector., t=0\): positions: detection 0 is NaN or inf"),
 ]
 
 
@@ -313,7 +313,7 @@ def run_case(case: Case, work: Path, mem_gb: float, timeout: float) -> dict:
     except subprocess.TimeoutExpired as e:
         out, rc = f"{e.stdout or ''}{e.stderr or ''}\nTIMEOUT after {timeout:.0f} s", None
     seconds = time.perf_counter() - t0
-    return _verdict(case, out, rc, seconds)
+    return _verdict(case, out.replace(str(work), "<scratch>"), rc, seconds)
 
 
 def _message(out: str) -> str:

@@ -700,16 +700,18 @@ class PeopleTracker:
             raise ValueError(f"detector {detector!r} is not configured; configured detectors: "
                              f"{sorted(self._obs)}")
         t = self._check_time(t, "add_detections")
+        what = f"add_detections({detector!r}, t={t:g}): positions"
         try:
             z = np.asarray(positions, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"positions must be a numeric array of shape (N, 2), got {positions!r}") from None
+            raise ValueError(f"{what} must be a numeric array of shape (N, 2), got {positions!r:.200}") from None
         if z.size == 0:
             z = z.reshape(0, 2)
         if z.ndim != 2 or z.shape[1] != 2:
-            raise ValueError(f"positions must have shape (N, 2), got {z.shape}")
+            raise ValueError(f"{what} must have shape (N, 2) in metres, got {z.shape}")
         if not np.isfinite(z).all():
-            raise ValueError("positions contains NaN or inf")
+            row = int(np.flatnonzero(~np.isfinite(z).all(axis=1))[0])
+            raise ValueError(f"{what}: detection {row} is NaN or inf ({z[row].tolist()}); drop missing detections")
         self._now = t
         self._predict_to(t)
         self.stats["updates"] += 1

@@ -35,6 +35,7 @@ from hriml import kinds
 from hriml.data.actions import ACTIONS, make_action_dataset
 from hriml.files import atomic_write, atomic_write_text
 from hriml.models.action import ActionClassifier, features_2d
+from hriml.training.metrics import check_loss
 
 __all__ = ["ActionModule", "train_action", "train_action_task", "confusion_matrix", "identify_operators",
            "load_action_classifier", "MODEL_KIND"]
@@ -59,7 +60,7 @@ class ActionModule(L.LightningModule):
 
     def training_step(self, batch, batch_idx):
         x, y = batch
-        loss = self.loss(self.net(x), y)
+        loss = check_loss(self.loss(self.net(x), y), self.global_step, self.hparams.lr)
         self.log("train/loss", loss, on_step=False, on_epoch=True)
         return loss
 

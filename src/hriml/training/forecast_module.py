@@ -13,7 +13,7 @@ from hriml.models.pose_forecaster import PoseForecaster
 from hriml.models.registry import build_forecast_net
 from hriml.models.seq2seq import gmm_nll
 from hriml.skeleton import get_layout
-from hriml.training.metrics import HORIZONS_MS, horizon_frame
+from hriml.training.metrics import HORIZONS_MS, check_loss, horizon_frame
 
 __all__ = ["ForecastModule", "MODEL_KIND"]
 
@@ -98,10 +98,7 @@ class ForecastModule(L.LightningModule):
         return torch.mean((pred - y) ** 2)  # seed: MSE
 
     def training_step(self, batch, batch_idx):
-        loss = self._loss(*batch)
-        if not torch.isfinite(loss):
-            raise NonFiniteError(f"training diverged at step {self.global_step}: train/loss is {float(loss.detach())} "
-                                 f"(optim.lr={self.hparams.lr:g}); lower the learning rate or check the data")
+        loss = check_loss(self._loss(*batch), self.global_step, self.hparams.lr)
         self.log("train/loss", loss, prog_bar=True)
         return loss
 

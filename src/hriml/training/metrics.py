@@ -29,6 +29,7 @@ __all__ = [
     "zero_velocity",
     "constant_velocity",
     "BASELINES",
+    "check_loss",
 ]
 
 HORIZONS_MS = (330, 720, 1000)
@@ -74,6 +75,15 @@ def accuracy_per_step(pred: torch.Tensor, target: torch.Tensor, radius: float = 
     """Share of predicted joints within ``radius`` metres of the truth, per future frame ``(T,)``."""
     d, known = _dist(pred, target, what)
     return _per_step(((d <= radius) & known).float(), known)
+
+
+def check_loss(loss: torch.Tensor, step: int, lr: float) -> torch.Tensor:
+    """``loss`` if finite; else :class:`~hriml.checks.NonFiniteError` naming the step and the learning rate
+    (every task's ``training_step`` calls this: a diverged run stops instead of being scored)."""
+    if not bool(torch.isfinite(loss.detach()).all()):
+        raise NonFiniteError(f"training diverged at step {step}: train/loss is {float(loss.detach())} "
+                             f"(lr={lr:g}); lower the learning rate or check the data")
+    return loss
 
 
 def zero_velocity(past: torch.Tensor, t_out: int) -> torch.Tensor:

@@ -39,6 +39,7 @@ from hriml import kinds
 from hriml.data.pose3d_targets import encode_targets
 from hriml.data.scenes import OCCLUSION_BINS, SceneCamera, make_scene_sequence, occlusion_level, render
 from hriml.models.pose3d import Pose3DNet, limbs_of, pose3d_loss
+from hriml.training.metrics import check_loss
 
 __all__ = ["MODEL_KIND", "SceneFrames", "Pose3DDataModule", "Pose3DModule", "evaluate_pose3d", "match_people",
            "summarise", "order_comparison", "train_pose3d", "report_pose3d", "load_pose3d_net", "occlusion_bin"]
@@ -164,6 +165,7 @@ class Pose3DModule(L.LightningModule):
         image, target = batch
         loss = pose3d_loss(self.net(image), target, self.hparams.w_2d, self.hparams.w_loc, self.hparams.w_sup,
                            loc_mask=target["loc_mask"])
+        check_loss(loss["total"], self.global_step, self.hparams.lr)
         for k in ("l2d", "loc", "sup"):
             self.log(f"train/{k}", loss[k], on_step=True, on_epoch=False)
         self.log("train/loss", loss["total"], on_step=True, on_epoch=False, prog_bar=True)
