@@ -31,7 +31,8 @@ def write_table(path: Path, t, values, columns=None, time_column="timestamp", ce
 
 
 def random_poses(rng, n, layout=UPPER8):
-    return rng.normal(0, 0.5, (n, layout.n_joints, 3)).astype(np.float32) + np.float32(1.0)
+    """Random joints 0.15 m (SD) about a point 1 m up: bones of human size (~0.35 m), as the unit check expects."""
+    return rng.normal(0, 0.15, (n, layout.n_joints, 3)).astype(np.float32) + np.float32(1.0)
 
 
 def test_round_trip(tmp_path):
@@ -87,7 +88,7 @@ def test_uneven_timestamps_resampled_like_np_interp(tmp_path):
     t = 5.0 + np.cumsum(rng.uniform(0.05, 0.15, n))  # ~10 Hz with jitter
     values = rng.normal(size=(n, len(COLS)))
     path = write_table(tmp_path / "jitter.csv", t, values)
-    seq = load_csv(path, fps=20.0)
+    seq = load_csv(path, fps=20.0, check_units=False)  # abstract values: the interpolation arithmetic only
     grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * 20.0)) + 1) / 20.0
     assert seq.fps == 20.0 and len(seq) == len(grid) and grid[-1] <= t[-1]
     expected = np.stack([np.interp(grid, t, values[:, c]) for c in range(len(COLS))], axis=1)
@@ -98,7 +99,7 @@ def test_uneven_timestamps_resampled_like_np_interp(tmp_path):
 def test_default_rate_is_the_median_rate(tmp_path):
     t = np.array([0.0, 0.1, 0.2, 0.35, 0.4, 0.5, 0.6])  # median step 0.1 s
     values = np.arange(len(t) * len(COLS), dtype=float).reshape(len(t), -1)
-    seq = load_csv(write_table(tmp_path / "m.csv", t, values))
+    seq = load_csv(write_table(tmp_path / "m.csv", t, values), check_units=False)  # abstract values
     assert seq.fps == pytest.approx(10.0) and len(seq) == 7
     # the frame at 0.3 s lies between the samples at 0.2 and 0.35: two thirds of the way
     np.testing.assert_allclose(seq.poses.reshape(7, -1)[3], values[2] + (values[3] - values[2]) * (0.1 / 0.15),

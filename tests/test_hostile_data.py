@@ -97,6 +97,12 @@ def test_millimetre_coordinates_are_refused_suggesting_units_and_load_with_it(tm
     with pytest.raises(ValueError, match=r"0\.000\d+ m.*units='m'"):  # metres read as millimetres
         load_csv(write_csv(tmp_path / "m.csv", np.arange(n) / 15, human_poses(n)), units="mm")
     assert len(load_csv(path, check_units=False)) == n  # the way out for a non-human skeleton
+    with pytest.raises(ValueError, match=r"units='mm'"):  # millimetres declared as centimetres: 2.5 m bones
+        load_csv(path, units="cm")
+    with pytest.raises(ValueError, match=r"units='cm'"):  # centimetres declared as millimetres: 2.5 cm bones
+        load_csv(write_csv(tmp_path / "cm.csv", np.arange(n) / 15, human_poses(n) * 100.0), units="mm")
+    child = human_poses(n) * 0.55  # a small child's body (bones ~0.13 m) loads as it is
+    assert len(load_csv(write_csv(tmp_path / "child.csv", np.arange(n) / 15, child))) == n
 
 
 # --------------------------------------------------------------------------------- CSV timestamp jumps

@@ -39,11 +39,12 @@ __all__ = [
 ARM_LENGTH_RANGE_M = (0.25, 1.2)
 #: A human's bones (metres): a child's neck to an adult's thigh. Used to suggest the unit that fits.
 HUMAN_BONE_RANGE_M = (0.05, 0.5)
-#: Median bone length (metres) outside which a length unit is called wrong: :data:`HUMAN_BONE_RANGE_M`
-#: widened 12-fold either way, which leaves room for any body and for rough or synthetic tables, while a
-#: unit off by a factor 100 or 1000 (cm or mm read as metres, metres read as cm or mm) always falls
-#: outside, and inches read as metres do for an adult (a 0.25 m bone becomes 9.8 m).
-BONE_LENGTH_RANGE_M = (HUMAN_BONE_RANGE_M[0] / 12, HUMAN_BONE_RANGE_M[1] * 12)
+#: Median bone length (metres) outside which a length unit is called wrong: 0.04-1.0 m, room for any body
+#: from a small child's (median bone ~0.12 m) to a tall adult's (~0.3 m), while a unit off by a factor 10
+#: or more falls outside (mm declared as cm: a 0.12-0.3 m bone becomes 1.2-3 m; cm declared as mm: 1.2-3 cm),
+#: as do inches read as metres (about 10 m). Abstract tables (tests of the resampling arithmetic) pass
+#: ``check_units=False``.
+BONE_LENGTH_RANGE_M = (0.04, 1.0)
 #: Sample rates (Hz) of a motion recording: from a slow tracker to high-speed motion capture.
 FRAME_RATE_RANGE_HZ = (1.0, 1000.0)
 #: At most this many output frames per input frame/sample (resampling 10 Hz to 1000 Hz is the limit).
