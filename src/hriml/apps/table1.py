@@ -87,6 +87,11 @@ def pm(values, fmt="{:.1f}") -> str:
     return f"{fmt.format(v.mean())} ± {fmt.format(v.std(ddof=1))}"
 
 
+def _hidden(value) -> int:
+    """A row's hidden size (0 for a network without one, such as siMLPe)."""
+    return 0 if value is None or (isinstance(value, float) and np.isnan(value)) else int(value)
+
+
 def build_table(jobs: list[dict], repeats: int = 200) -> tuple[pd.DataFrame, pd.DataFrame, float]:
     torch.set_num_threads(1)
     df = pd.DataFrame(jobs)
@@ -97,18 +102,23 @@ def build_table(jobs: list[dict], repeats: int = 200) -> tuple[pd.DataFrame, pd.
         g = df[df["model"] == model].sort_values("seed")
         times = time_per_horizon(g["best_checkpoint"].iloc[0], fps, repeats=repeats)
         row = {"row": ROW_TITLES.get(model, model), "model": model, "seeds": len(g),
-               "params": int(g["n_params"].iloc[0]), "hidden": int(g["hidden_size"].iloc[0])}
+               "params": int(g["n_params"].iloc[0]),
+               "hidden": _hidden(g["hidden_size"].iloc[0] if "hidden_size" in g else None)}
         for ms in HORIZONS_MS:
             row[f"MPJPE {ms} ms (mm)"] = pm(g[f"model/mpjpe_mm_{ms}"])
+        for ms in HORIZONS_MS:
+            if f"model/rel_mpjpe_mm_{ms}" in g:
+                row[f"pose-rel. MPJPE {ms} ms (mm)"] = pm(g[f"model/rel_mpjpe_mm_{ms}"])
         for ms in HORIZONS_MS:
             row[f"acc {ms} ms (%)"] = pm(g[f"model/acc_pct_{ms}"])
         for ms in HORIZONS_MS:
             row[f"CPU time {ms} ms (ms)"] = f"{times[ms][0]:.3f} (p90 {times[ms][1]:.3f})"
         rows.append(row)
         for _, j in g.iterrows():
-            r = {"model": model, "seed": j["seed"], "params": j["n_params"], "hidden": j["hidden_size"]}
+            r = {"model": model, "seed": j["seed"], "params": j["n_params"], "hidden": _hidden(j.get("hidden_size"))}
             for ms in HORIZONS_MS:
                 r[f"mpjpe_mm_{ms}"] = j[f"model/mpjpe_mm_{ms}"]
+                r[f"rel_mpjpe_mm_{ms}"] = j.get(f"model/rel_mpjpe_mm_{ms}", float("nan"))
                 r[f"acc_pct_{ms}"] = j[f"model/acc_pct_{ms}"]
                 r[f"cpu_ms_{ms}"] = times[ms][0]
             raw.append(r)
@@ -118,6 +128,9 @@ def build_table(jobs: list[dict], repeats: int = 200) -> tuple[pd.DataFrame, pd.
         for ms in HORIZONS_MS:
             row[f"MPJPE {ms} ms (mm)"] = pm([first[f"{base}/mpjpe_mm_{ms}"]])
         for ms in HORIZONS_MS:
+            if f"{base}/rel_mpjpe_mm_{ms}" in first:
+                row[f"pose-rel. MPJPE {ms} ms (mm)"] = pm([first[f"{base}/rel_mpjpe_mm_{ms}"]])
+        for ms in HORIZONS_MS:
             row[f"acc {ms} ms (%)"] = pm([first[f"{base}/acc_pct_{ms}"]])
         for ms in HORIZONS_MS:
             row[f"CPU time {ms} ms (ms)"] = "-"
@@ -125,6 +138,7 @@ def build_table(jobs: list[dict], repeats: int = 200) -> tuple[pd.DataFrame, pd.
         r = {"model": base, "seed": -1, "params": 0, "hidden": 0}
         for ms in HORIZONS_MS:
             r[f"mpjpe_mm_{ms}"] = first[f"{base}/mpjpe_mm_{ms}"]
+            r[f"rel_mpjpe_mm_{ms}"] = first.get(f"{base}/rel_mpjpe_mm_{ms}", float("nan"))
             r[f"acc_pct_{ms}"] = first[f"{base}/acc_pct_{ms}"]
         raw.append(r)
     return pd.DataFrame(rows), pd.DataFrame(raw), fps
@@ -178,7 +192,9 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"- {horizon_note(fps)}",
         f"- {ACCURACY_DEFINITION.format(radius_cm=radius * 100)}.",
-        "- MPJPE: mean Euclidean joint error in millimetres over all test windows and joints at that horizon.",
+        "- MPJPE: mean Euclidean joint error in millimetres over all test windows and joints at that horizon, in the "
+        "world frame; pose-rel.: relative to the neck (subtracted from every joint, left out of the mean): the pose "
+        "alone, as motion-prediction benchmarks report.",
         f"- Mean ± std over seeds ({', '.join(str(s) for s in sorted(set(raw['seed'])) if s >= 0)}); "
         f"training steps per job: {steps}.",
         "- CPU time: one batch-1 forecast of that horizon, eager PyTorch, 1 thread, median (90th percentile) over "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -60,6 +61,7 @@ class WindowDataset(Dataset):
         self.t_in, self.t_out, self.name = int(t_in), int(t_out), name
         span = self.t_in + self.t_out
         self._data = [torch.from_numpy(np.ascontiguousarray(s.poses)) for s in seqs]
+        self._names = [_source_name(s, k) for k, s in enumerate(seqs)]
         observed = [None if s.meta.get("observed") is None else np.asarray(s.meta["observed"], np.float32)
                     for s in seqs]
         for s, obs in zip(seqs, observed):
@@ -123,3 +125,20 @@ class WindowDataset(Dataset):
     def sequence_of(self, i: int) -> int:
         """Index of the sequence window ``i`` comes from."""
         return int(self._index[i, 0])
+
+    def sequence_indices(self) -> np.ndarray:
+        """``(len(self),)``: the sequence index of every window, in window order."""
+        return np.asarray(self._index)[:, 0].astype(np.int64)
+
+    def source_name(self, k: int) -> str:
+        """What sequence ``k`` is called in per-file tables: its file's name, else its subject (and segment)."""
+        return self._names[k]
+
+
+def _source_name(s: MotionSequence, k: int) -> str:
+    """A file's name (with its segment when a recording was split at gaps), else the subject, else ``seq<k>``."""
+    name = Path(s.source).name if s.source and s.source != "synthetic" else (s.subject or f"seq{k}")
+    meta = s.meta if isinstance(s.meta, dict) else {}
+    if meta.get("n_segments", 1) > 1:
+        name += f" [segment {meta.get('segment', 0) + 1}/{meta['n_segments']}]"
+    return name

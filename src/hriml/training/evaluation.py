@@ -17,10 +17,24 @@ import torch
 from hriml.data.windows import WindowDataset
 from hriml.files import atomic_write_text  # noqa: F401  (re-exported)
 from hriml.skeleton import get_layout
-from hriml.training.metrics import BASELINES, HORIZONS_MS, accuracy_per_step, horizon_frame, mpjpe_per_step
+from hriml.training.metrics import (
+    BASELINES,
+    HORIZONS_MS,
+    accuracy_per_step,
+    horizon_frame,
+    mpjpe_per_joint,
+    mpjpe_per_step,
+    mpjpe_relative_per_step,
+    pose_relative,
+    reference_joint,
+)
 
 __all__ = ["evaluate_forecaster", "summary_table", "atomic_write_text", "write_results", "plot_results"]
 
+RELATIVE_DEFINITION = (
+    "rel_mpjpe_mm: pose-relative, the {ref} subtracted from every joint of prediction and truth and left out "
+    "of the mean (the pose alone, as motion-prediction benchmarks report)."
+)
 ACCURACY_DEFINITION = (
     "accuracy = share of predicted joints within {radius_cm:g} cm (Euclidean) of the true joint, "
     "over all test windows and joints, at that horizon"
@@ -47,9 +61,12 @@ def evaluate_forecaster(
     batch_size: int = 256,
     baselines: bool = True,
 ) -> dict:
-    """Per-step MPJPE and accuracy of ``forecaster`` (and the baselines) on every window of ``ds``.
+    """Per-step MPJPE (world frame and pose-relative) and accuracy of ``forecaster`` (and the baselines) on
+    every window of ``ds``, with a per-joint and a per-sequence breakdown.
 
-    Returns ``{"per_step": DataFrame(method, step, time_ms, mpjpe_mm, acc_pct), "examples": {...}}``;
+    Returns ``{"per_step": DataFrame(method, step, time_ms, mpjpe_mm, rel_mpjpe_mm, acc_pct), "per_joint":
+    DataFrame(method, joint, step, time_ms, mpjpe_mm, rel_mpjpe_mm), "per_file": DataFrame(method, file,
+    windows, step, time_ms, mpjpe_mm, rel_mpjpe_mm), "reference": <joint name>, "examples": {...}}``;
     ``examples`` holds the past, true and predicted poses of every window for the figures.
     """
     forecaster.eval()
@@ -63,20 +80,49 @@ def evaluate_forecaster(
     if baselines:
         for name, f in BASELINES.items():
             methods[name] = (lambda f: lambda p: f(p, t_out))(f)
-    rows, examples = [], {}
+    layout = ds.layout
+    rows, joints, files, examples = [], [], [], {}
     for name, fn in methods.items():
         pred, target, past = _predict(fn, ds, batch_size)
         what = f"{name} on {getattr(ds, 'name', None) or 'the evaluation windows'}"
         mp = mpjpe_per_step(pred, target, what).numpy()
+        rel = mpjpe_relative_per_step(pred, target, layout, what).numpy()
         acc = accuracy_per_step(pred, target, radius, what).numpy()
         for k in range(t_out):
             rows.append(dict(method=name, step=k + 1, time_ms=1000.0 * (k + 1) / fps, mpjpe_mm=mp[k] * 1000.0,
-                             acc_pct=acc[k] * 100.0))
+                             rel_mpjpe_mm=rel[k] * 1000.0, acc_pct=acc[k] * 100.0))
+        joints += _per_joint_rows(name, pred, target, layout, fps)
+        files += _per_file_rows(name, pred, target, ds, fps)
         examples[name] = pred.numpy()
         examples["target"], examples["past"] = target.numpy(), past.numpy()
     dropped = {k: int(v) for k, v in (getattr(ds, "dropped", None) or {}).items()}
-    return {"per_step": pd.DataFrame(rows), "examples": examples, "n_windows": len(ds), "radius": radius,
+    return {"per_step": pd.DataFrame(rows), "per_joint": pd.DataFrame(joints), "per_file": pd.DataFrame(files),
+            "reference": reference_joint(layout)[1], "examples": examples, "n_windows": len(ds), "radius": radius,
             "dropped": dropped, "n_short": int(getattr(ds, "n_short", 0))}
+
+
+def _per_joint_rows(method: str, pred, target, layout: str, fps: float) -> list[dict]:
+    """MPJPE per joint and future frame, world and pose-relative (the reference joint's relative error is 0)."""
+    world = mpjpe_per_joint(pred, target).numpy()
+    rel = mpjpe_per_joint(pose_relative(pred, layout), pose_relative(target, layout)).numpy()
+    names = get_layout(layout).joints
+    return [dict(method=method, joint=names[j], step=k + 1, time_ms=1000.0 * (k + 1) / fps,
+                 mpjpe_mm=world[k, j] * 1000.0, rel_mpjpe_mm=rel[k, j] * 1000.0)
+            for j in range(len(names)) for k in range(world.shape[0])]
+
+
+def _per_file_rows(method: str, pred, target, ds: WindowDataset, fps: float) -> list[dict]:
+    """MPJPE per source sequence (file, or synthetic subject) and future frame, world and pose-relative."""
+    seq = ds.sequence_indices()
+    rows = []
+    for k in np.unique(seq):
+        sel = torch.from_numpy(np.flatnonzero(seq == k))
+        world = mpjpe_per_step(pred[sel], target[sel]).numpy()
+        rel = mpjpe_relative_per_step(pred[sel], target[sel], ds.layout).numpy()
+        rows += [dict(method=method, file=ds.source_name(int(k)), windows=len(sel), step=s + 1,
+                      time_ms=1000.0 * (s + 1) / fps, mpjpe_mm=world[s] * 1000.0, rel_mpjpe_mm=rel[s] * 1000.0)
+                 for s in range(len(world))]
+    return rows
 
 
 def windows_note(result: dict) -> str:
@@ -88,15 +134,17 @@ def windows_note(result: dict) -> str:
 
 
 def summary_table(per_step: pd.DataFrame, fps: float, horizons_ms=HORIZONS_MS) -> pd.DataFrame:
-    """One row per method: MPJPE (mm) and accuracy (%) at each horizon (frame ``round(ms * fps / 1000)``)."""
+    """One row per method: MPJPE (mm) in the world frame and pose-relative (``rel_``), and accuracy (%), at each
+    horizon (frame ``round(ms * fps / 1000)``)."""
     out = []
     for method, g in per_step.groupby("method", sort=False):
         g = g.set_index("step")
         row = {"method": method}
-        for ms in horizons_ms:
-            k = horizon_frame(ms, fps)
-            if k in g.index:
-                row[f"mpjpe_mm_{ms}"] = float(g.loc[k, "mpjpe_mm"])
+        for col, prefix in (("mpjpe_mm", "mpjpe_mm"), ("rel_mpjpe_mm", "rel_mpjpe_mm")):
+            for ms in horizons_ms:
+                k = horizon_frame(ms, fps)
+                if k in g.index and col in g.columns:
+                    row[f"{prefix}_{ms}"] = float(g.loc[k, col])
         for ms in horizons_ms:
             k = horizon_frame(ms, fps)
             if k in g.index:
@@ -119,10 +167,12 @@ def write_results(result: dict, out_dir: str | Path, fps: float, extra: dict | N
     summary = summary_table(per_step, fps)
     atomic_write_text(out_dir / "metrics.csv", per_step.to_csv(index=False))
     atomic_write_text(out_dir / "summary.csv", summary.to_csv(index=False))
+    relative = RELATIVE_DEFINITION.format(ref=result.get("reference", "neck"))
     md = [f"# {title or 'Forecast evaluation'}", "", windows_note(result), horizon_note(fps),
-          ACCURACY_DEFINITION.format(radius_cm=result["radius"] * 100) + ".", "",
-          summary.to_markdown(index=False, floatfmt=".1f"), ""]
+          "mpjpe_mm: world frame. " + relative, ACCURACY_DEFINITION.format(radius_cm=result["radius"] * 100) + ".",
+          "", summary.to_markdown(index=False, floatfmt=".1f"), ""]
     atomic_write_text(out_dir / "summary.md", "\n".join(md))
+    _write_breakdowns(result, out_dir, fps, relative)
     metrics = {"n_windows": result["n_windows"], "fps": fps, "radius_m": result["radius"],
                "windows_dropped": result.get("dropped", {}), "sequences_too_short": result.get("n_short", 0),
                **(extra or {})}
@@ -132,6 +182,30 @@ def write_results(result: dict, out_dir: str | Path, fps: float, extra: dict | N
                 metrics[f"{row['method']}/{k}"] = v
     atomic_write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
     return metrics
+
+
+def _at_horizons(df: pd.DataFrame, keys: list[str], fps: float, horizons_ms=HORIZONS_MS) -> pd.DataFrame:
+    """``df`` (per step) pivoted to one row per ``keys`` and columns ``<method> <world|rel> <ms>`` (mm)."""
+    steps = {horizon_frame(ms, fps): ms for ms in horizons_ms}
+    d = df[df["step"].isin(list(steps))].assign(ms=lambda x: x["step"].map(steps))
+    wide = d.pivot_table(index=keys, columns=["method", "ms"], values=["mpjpe_mm", "rel_mpjpe_mm"], sort=False)
+    wide.columns = [f"{m} {'rel' if v == 'rel_mpjpe_mm' else 'world'} {ms}" for v, m, ms in wide.columns]
+    order = sorted(wide.columns, key=lambda c: (list(dict.fromkeys(df["method"])).index(c.split()[0]),
+                                                c.split()[1] != "world", int(c.split()[2])))
+    return wide[order].reset_index()
+
+
+def _write_breakdowns(result: dict, out_dir: Path, fps: float, relative: str) -> None:
+    """``per_joint.{csv,md}`` always, ``per_file.{csv,md}`` (one row per file or subject) with more than one."""
+    for name, keys, title in (("per_joint", ["joint"], "MPJPE per joint"), ("per_file", ["file", "windows"],
+                                                                              "MPJPE per file")):
+        df = result.get(name)
+        if df is None or df.empty or (name == "per_file" and df["file"].nunique() < 2):
+            continue
+        atomic_write_text(out_dir / f"{name}.csv", df.to_csv(index=False))
+        md = [f"# {title} (mm) at {', '.join(f'{ms} ms' for ms in HORIZONS_MS)}", "",
+              "world: world frame; " + relative, "", _at_horizons(df, keys, fps).to_markdown(index=False, floatfmt=".1f"), ""]
+        atomic_write_text(out_dir / f"{name}.md", "\n".join(md))
 
 
 def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joint: str = "r_wrist") -> list[Path]:

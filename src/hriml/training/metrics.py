@@ -7,6 +7,11 @@
   prints it next to every table.
 - Horizons: future frame ``k`` (1-based) at ``fps`` lies ``k / fps`` seconds ahead; the seed's horizons of
   330, 720 and 1000 ms map at 15 FPS to frames 5 (333 ms), 11 (733 ms) and 15 (1000 ms).
+- World and pose-relative: MPJPE in the world frame is what the robot's sensor sees (the body's translation
+  included); *pose-relative* MPJPE (:func:`mpjpe_relative_per_step`) subtracts the reference joint
+  (:func:`reference_joint`: the neck where the layout has one, as the seed's eight upper-body joints do, else
+  the layout's root) from every joint of prediction and truth and leaves the reference itself out: the pose
+  alone, as motion-prediction benchmarks report it (Human3.6M's root-relative MPJPE).
 - Missing data: a NaN *target* joint (a joint the recording lacks) is left out of the mean; a non-finite
   *prediction* where the target is known is a :class:`~hriml.checks.NonFiniteError` (a diverged or corrupt
   model is never scored, and never scored as perfect).
@@ -20,6 +25,7 @@ import numpy as np
 import torch
 
 from hriml.checks import NonFiniteError
+from hriml.skeleton import get_layout
 
 __all__ = [
     "HORIZONS_MS",
@@ -30,6 +36,10 @@ __all__ = [
     "constant_velocity",
     "BASELINES",
     "check_loss",
+    "reference_joint",
+    "pose_relative",
+    "mpjpe_relative_per_step",
+    "mpjpe_per_joint",
 ]
 
 HORIZONS_MS = (330, 720, 1000)
@@ -68,6 +78,38 @@ def mpjpe_per_step(pred: torch.Tensor, target: torch.Tensor, what: str = "predic
     non-finite prediction of a known joint raises :class:`~hriml.checks.NonFiniteError`."""
     d, known = _dist(pred, target, what)
     return _per_step(d, known)
+
+
+def reference_joint(layout: str) -> tuple[int, str]:
+    """``(index, name)`` of the joint that pose-relative errors subtract: the neck, else the layout's root."""
+    lay = get_layout(layout)
+    if "neck" in lay.joints:
+        return lay.index("neck"), "neck"
+    root = list(lay.parents).index(-1)
+    return root, lay.joints[root]
+
+
+def pose_relative(poses: torch.Tensor, layout: str) -> torch.Tensor:
+    """``poses`` ``(..., J, 3)`` minus their reference joint (:func:`reference_joint`), joint by joint."""
+    k, _ = reference_joint(layout)
+    return poses - poses[..., k : k + 1, :]
+
+
+def mpjpe_relative_per_step(pred: torch.Tensor, target: torch.Tensor, layout: str,
+                            what: str = "prediction") -> torch.Tensor:
+    """Pose-relative MPJPE per future frame ``(T,)`` in metres: both sides relative to the reference joint,
+    the reference joint itself left out (its error is zero by construction)."""
+    _dist(pred, target, what)  # a non-finite prediction is an error before anything is subtracted
+    k, _ = reference_joint(layout)
+    keep = [j for j in range(pred.shape[-2]) if j != k]
+    d, known = _dist(pose_relative(pred, layout)[..., keep, :], pose_relative(target, layout)[..., keep, :], what)
+    return _per_step(d, known)
+
+
+def mpjpe_per_joint(pred: torch.Tensor, target: torch.Tensor, what: str = "prediction") -> torch.Tensor:
+    """MPJPE ``(T, J)`` in metres per future frame and joint, over the windows (the batch axis)."""
+    d, known = _dist(pred, target, what)
+    return (d.sum(dim=0) / known.sum(dim=0).clamp_min(1)).reshape(d.shape[-2], d.shape[-1])
 
 
 def accuracy_per_step(pred: torch.Tensor, target: torch.Tensor, radius: float = 0.10,
