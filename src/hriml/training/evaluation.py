@@ -60,6 +60,7 @@ def evaluate_forecaster(
     beam_width: int | None = None,
     batch_size: int = 256,
     baselines: bool = True,
+    others: dict[str, Callable] | None = None,
 ) -> dict:
     """Per-step MPJPE (world frame and pose-relative) and accuracy of ``forecaster`` (and the baselines) on
     every window of ``ds``, with a per-joint and a per-sequence breakdown.
@@ -67,7 +68,8 @@ def evaluate_forecaster(
     Returns ``{"per_step": DataFrame(method, step, time_ms, mpjpe_mm, rel_mpjpe_mm, acc_pct), "per_joint":
     DataFrame(method, joint, step, time_ms, mpjpe_mm, rel_mpjpe_mm), "per_file": DataFrame(method, file,
     windows, step, time_ms, mpjpe_mm, rel_mpjpe_mm), "reference": <joint name>, "examples": {...}}``;
-    ``examples`` holds the past, true and predicted poses of every window for the figures.
+    ``examples`` holds the past, true and predicted poses of every window for the figures. ``others``: more
+    ``name -> callable(past) -> future`` rows (e.g. :mod:`hriml.training.fitted_baselines`).
     """
     forecaster.eval()
     t_out = ds.t_out
@@ -80,6 +82,7 @@ def evaluate_forecaster(
     if baselines:
         for name, f in BASELINES.items():
             methods[name] = (lambda f: lambda p: f(p, t_out))(f)
+    methods.update(others or {})  # more rows: fitted baselines (damped velocity, ridge), other models
     layout = ds.layout
     rows, joints, files, examples = [], [], [], {}
     for name, fn in methods.items():
