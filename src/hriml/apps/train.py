@@ -165,13 +165,14 @@ def train_forecast(cfg: DictConfig) -> dict:
 
     ckpt_cb = next(c for c in callbacks if hasattr(c, "best_model_path"))
     best = ckpt_cb.best_model_path or str(run_dir / "checkpoints" / "last.ckpt")
+    best_val = float(ckpt_cb.best_model_score) if ckpt_cb.best_model_score is not None else math.inf
     best_module = load_forecast_module(best)
     split = cfg.evaluate.split
     result = evaluate_forecaster(best_module.forecaster, dm.dataset(split), dm.fps, radius=cfg.evaluate.radius,
                                  beam_width=cfg.model.net.get("beam_width"))
     extra = {"model": cfg.model.name, "seed": int(cfg.seed), "n_params": n_params,
-             "hidden_size": int(cfg.model.net.hidden_size), "fit_seconds": fit_s, "steps": int(trainer.global_step),
-             "best_checkpoint": str(best), "split": split, "layout": dm.layout, "t_in": dm.t_in, "t_out": dm.t_out}
+             "hidden_size": int(cfg.model.net.get("hidden_size") or 0), "fit_seconds": fit_s, "steps": int(trainer.global_step),
+             "best_checkpoint": str(best), f"best_{ckpt_cb.monitor.replace('/', '_')}": best_val, "split": split, "layout": dm.layout, "t_in": dm.t_in, "t_out": dm.t_out}
     metrics = write_results(result, run_dir, dm.fps, extra, title=f"{cfg.model.name} (seed {cfg.seed}) on the {split} split")
     figures = plot_results(result, run_dir / "figures", dm.layout, dm.fps) if cfg.evaluate.figures else []
     log.info("trained %d steps in %.0fs; %s split:\n%s", trainer.global_step, fit_s, split,
@@ -233,7 +234,8 @@ def _diverged(cfg: DictConfig, error: NonFiniteError) -> float:
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")
 @user_errors("hriml-train")
 def main(cfg: DictConfig) -> float:
-    """Train; return the sweep objective (the task's headline metric; ``+inf`` when not finite). A diverged model (non-finite loss or predictions)
+    """Train; return the sweep objective (the forecaster: its best ``val/mpjpe_mm_1000``, so a sweep tunes on
+    the validation split and never on the test split; ``+inf`` when not finite or never validated). A diverged model (non-finite loss or predictions)
     ends a single run with an error (exit 2); in a multirun (``-m``) the job returns ``+inf`` instead, so the
     sweep goes on and never picks it, and its folder holds ``diverged.json``. SIGTERM saves ``last.ckpt`` and
     exits 143."""
@@ -247,7 +249,8 @@ def main(cfg: DictConfig) -> float:
     except SIGTERMException:
         log.error("hriml-train: stopped by SIGTERM; resume with hydra.run.dir=%s ckpt_path=last", run_dir_of(cfg))
         sys.exit(143)
-    for key in ("model/mpjpe_mm_1000", "depth/mpjpe_mm", "accuracy"):  # the sweep objective of each task
+    # the sweep objective of each task; the forecaster's is its best validation score, never a test-split figure
+    for key in ("best_val_mpjpe_mm_1000", "depth/mpjpe_mm", "accuracy"):
         if key in metrics:
             value = float(metrics[key])
             return value if math.isfinite(value) else math.inf
