@@ -8,6 +8,11 @@ Sources:
   ``max_gap_s`` (default 1 s) into segments (``hriml.data.csv_loader.load_csv_segments``), so no window spans one.
 - ``inhard``: a downloaded copy of INHARD (``root``): its BVH files, Perception Neuron joint map, split by
   participant (``P01``... in the file names).
+- ``cmu``: a folder (``root``) of CMU Graphics Lab motion capture: ``asfamc/<subject>/<subject>.asf`` + ``*.amc``
+  (``hriml.data.asf_amc``, 120 FPS) and, with ``include_bvh`` (default true), BVH files of other trials
+  (``joint_map``, ``auto`` detects CC_Base); a trial is read once (its AMC when both exist). Split by trial
+  (``val_trials``/``test_trials``, ``"03_01"``) or by subject (``val_subjects``/``test_subjects``, ``"03"``), never
+  by window; with none of the four keys set, the longest trial is test and the second longest val.
 For ``bvh`` and ``csv`` every file is a test sequence (evaluation); to train on them, set ``val_files`` and
 ``test_files`` to the names (stems) held out. ``check_units`` (``bvh``, ``csv``, ``inhard``; default true): the
 loaders refuse an implausible body size or frame rate (``hriml.data.plausibility``), naming the option to fix.
@@ -98,11 +103,24 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
             m = re.search(r"P(\d+)", f.stem)
             s.subject = s.subject or (f"P{int(m.group(1)):02d}" if m and source == "inhard" else f.stem)
         splits = _split_files(seqs, files, cfg)
+    elif source == "cmu":
+        from hriml.data.asf_amc import load_cmu_folder
+
+        root = cfg.get("root")
+        if not root or not Path(str(root)).is_dir():
+            raise FileNotFoundError(
+                f"data.root={root!r}: point it at a folder of CMU mocap (asfamc/<subject>/*.asf, *.amc)"
+            )
+        seqs = load_cmu_folder(
+            root, layout=layout, include_bvh=bool(cfg.get("include_bvh", True)),
+            bvh_joint_map=cfg.get("joint_map", "auto"), check_units=bool(cfg.get("check_units", True)),
+        )
+        splits = _split_cmu(seqs, cfg, root)
     elif source == "csv":
         seqs, files = _load_csv_files(_expand(cfg.get("paths") or [], (".csv",)), layout, cfg)
         splits = _split_files(seqs, files, cfg)
     else:
-        raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv or inhard")
+        raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv, inhard or cmu")
     splits = {k: [resample(s, fps).to_layout(layout) for s in v] for k, v in splits.items()}
     if observed is not None:
         splits = observe_splits(splits, observed["rig"], observed["splits"], observed["seed"], observed["distance_m"])
@@ -137,6 +155,54 @@ def _split_files(seqs, files, cfg) -> dict[str, list[MotionSequence]]:
     for s, f in zip(seqs, files):
         key = "test" if (f.stem in test or s.subject in test) else "val" if (f.stem in val or s.subject in val) else "train"
         out[key].append(s)
+    return out
+
+
+def _cmu_names(values, kind: str) -> set[str]:
+    """Config trial (``"03_01"``) or subject (``"03"``, ``3``) names, normalised to CMU's two-digit spelling."""
+    out = set()
+    for v in values or []:
+        text = str(v).strip()
+        if kind == "subject" and re.fullmatch(r"\d+", text):
+            out.add(f"{int(text):02d}")
+            continue
+        m = re.fullmatch(r"(\d+)_(\d+)", text) if kind == "trial" and isinstance(v, str) else None
+        if not m:
+            unquoted = kind == "trial" and not isinstance(v, str)
+            hint = " (quote it: YAML reads 03_01 unquoted as a number)" if unquoted else ""
+            want = "<subject>_<trial>, e.g. '03_01'" if kind == "trial" else "a subject number, e.g. '03'"
+            raise ValueError(f"data.{kind} name {v!r}: expected {want}{hint}")
+        out.add(f"{int(m.group(1)):02d}_{int(m.group(2)):02d}")
+    return out
+
+
+def _split_cmu(seqs: list[MotionSequence], cfg: dict, root) -> dict[str, list[MotionSequence]]:
+    """Split CMU trials by trial or subject (never by window); see the module docstring for the default.
+    A name that is not in the folder, or a split left empty, is a ``ValueError`` naming the folder."""
+    trials = {s.meta["trial"]: s for s in seqs}
+    subjects = {s.subject for s in seqs}
+    held = {k: (_cmu_names(cfg.get(f"{k}_trials"), "trial"), _cmu_names(cfg.get(f"{k}_subjects"), "subject"))
+            for k in ("val", "test")}
+    if not any(t or s for t, s in held.values()):
+        names = sorted(trials)
+        if len(names) < 3:
+            raise ValueError(f"data.root={root}: {len(names)} trial(s) {names}: the default split (one trial each for "
+                             "val and test) needs at least 3; set val_trials/test_trials or val_subjects/test_subjects")
+        longest = sorted(names, key=lambda n: (-trials[n].duration, n))
+        held = {"val": ({longest[1]}, set()), "test": ({longest[0]}, set())}
+    for k, (t, s) in held.items():
+        unknown = sorted(t - set(trials)) + sorted(s - subjects)
+        if unknown:
+            raise ValueError(f"data.root={root}: {k} split names {unknown}, not in the folder; its trials are "
+                             f"{sorted(trials)} (subjects {sorted(subjects)})")
+    out: dict[str, list[MotionSequence]] = {"train": [], "val": [], "test": []}
+    for name, s in sorted(trials.items()):
+        key = next((k for k in ("test", "val") if name in held[k][0] or s.subject in held[k][1]), "train")
+        out[key].append(s)
+    empty = [k for k, v in out.items() if not v]
+    if empty:
+        raise ValueError(f"data.root={root}: the split leaves {empty} empty (trials {sorted(trials)}; val "
+                         f"{sorted(set().union(*held['val']))}, test {sorted(set().union(*held['test']))})")
     return out
 
 
@@ -178,6 +244,9 @@ class ForecastDataModule(L.LightningDataModule):
         test_files: Sequence[str] | None = None,
         val_subjects: Sequence[str] | None = None,
         test_subjects: Sequence[str] | None = None,
+        val_trials: Sequence[str] | None = None,
+        test_trials: Sequence[str] | None = None,
+        include_bvh: bool = True,
         observed: dict | None = None,
     ):
         super().__init__()
@@ -188,6 +257,7 @@ class ForecastDataModule(L.LightningDataModule):
             root=root, joint_map=joint_map, scale=scale, time_column=time_column, units=units, time_units=time_units,
             max_gap_s=max_gap_s, check_units=check_units, val_files=val_files,
             test_files=test_files, val_subjects=val_subjects, test_subjects=test_subjects,
+            val_trials=val_trials, test_trials=test_trials, include_bvh=include_bvh,
             observed=observed_options(observed),  # a bad key fails here, not after the data are loaded
         )
         self.fps, self.layout = float(fps), layout

@@ -3,8 +3,9 @@
 :func:`export_onnx` writes, for a checkpoint of ``hriml-train``:
 
 ``<stem>.onnx``               the whole :class:`~hriml.models.pose_forecaster.PoseForecaster` as one graph:
-                              body-frame normalisation, the Seq2Seq network (decoder loop unrolled over
-                              ``t_out``) and de-normalisation. Input ``past`` float32 (B, T, J, 3) metres,
+                              body-frame normalisation, the network (Seq2Seq: decoder loop unrolled over
+                              ``t_out``; siMLPe: fixed DCT matmuls and MLP blocks, the last ``t_in`` frames
+                              of a longer input) and de-normalisation. Input ``past`` float32 (B, T, J, 3) metres,
                               output ``future`` (B, t_out, J, 3); batch and time axes dynamic. For a mixture
                               (``gmm``) model this is its point forecast (the mixture mean fed back).
 ``<stem>.encoder.onnx``       mixture models only, for beam search outside the graph:

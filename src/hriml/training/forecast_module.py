@@ -58,7 +58,7 @@ class ForecastModule(L.LightningModule):
         _check_hparams(layout, t_in, t_out, fps, scale, lr, weight_decay, scheduler, loss)
         self.save_hyperparameters()
         n_features = get_layout(layout).n_joints * 3
-        network = build_forecast_net(net, n_features=n_features, t_out=int(t_out))
+        network = build_forecast_net(net, n_features=n_features, t_out=int(t_out), t_in=int(t_in))
         self.forecaster = PoseForecaster(network, layout, canonicalize, [float(s) for s in scale], t_in=int(t_in))
         self._val = None
 

@@ -1,0 +1,11 @@
+# siMLPe (Guo et al., WACV 2023): the non-recurrent MLP baseline, DCT -> MLP blocks along time -> IDCT,
+# a residual on the last observed pose (hriml.models.simlpe). t_in, t_out and n_features come from the data.
+name: simlpe
+net:
+  _target_: hriml.models.simlpe.SiMLPe
+  n_blocks: 16          # official: 48; 16 keeps CPU training and the ONNX graph small
+  norm_axis: spatial    # layer norm over the features (the paper's best) | temporal
+canonicalize: translate_yaw   # body frame from the last observed pose: none | translate | translate_yaw
+nll_weight: 1.0               # unused (point output)
+scale: isotropic              # body-frame coordinates divided by one std (isotropic) or one per axis (per_axis)
+loss: mpjpe                   # official: mean joint L2 error (+ a velocity term hriml does not have yet)
