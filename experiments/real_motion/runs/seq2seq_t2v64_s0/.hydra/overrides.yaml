@@ -1,0 +1,10 @@
+- data=cmu
+- data.root=../shared/data/cmu
+- data.layout=UPPER8
+- model=seq2seq_t2v64
+- seed=0
+- trainer.max_steps=3000
+- trainer.val_check_interval=250
+- logger=none
+- evaluate.figures=false
+- threads=1

@@ -1,0 +1,11 @@
+- data=cmu
+- data.root=../shared/data/cmu
+- data.layout=UPPER8
+- model=simlpe
+- seed=0
+- trainer.max_steps=3000
+- trainer.val_check_interval=250
+- logger=none
+- evaluate.figures=false
+- threads=1
+- optim.lr=0.0003
