@@ -45,7 +45,7 @@ import numpy as np
 
 from hriml.data.bvh import BVH_TO_WORLD, _axis_rotations
 from hriml.data.joint_maps import JointMap
-from hriml.data.plausibility import ARM_LENGTH_RANGE_M, FRAME_RATE_RANGE_HZ, in_range, median_arm_length
+from hriml.data.plausibility import FRAME_RATE_RANGE_HZ, check_arm_length, in_range
 from hriml.data.sequence import MotionSequence, resample
 from hriml.skeleton import get_layout
 
@@ -696,14 +696,8 @@ def load_asf_amc(
         if sources[j]:
             poses[:, k] = world[:, [col[b] for b in sources[j]]].mean(axis=1)
     if check_units:
-        arm = median_arm_length(poses, lay)
-        lo, hi = ARM_LENGTH_RANGE_M
-        if arm is not None and not lo <= arm <= hi:
-            raise ValueError(
-                f"{where}: with the ASF's ':units length {skel.length_unit:g}' ({skel.scale_m:g} m per unit) the arms "
-                f"are {arm:.3g} m long, outside a human's {lo}-{hi} m: the ASF's units are wrong "
-                "(check_units=False loads it anyway)"
-            )
+        check_arm_length(poses, lay, where, f"the ASF's ':units length {skel.length_unit:g}' ({skel.scale_m:g} m per unit)",
+                         "the ASF's units are wrong (check_units=False loads it anyway)")
     subject, trial = cmu_trial_name(amc_path)
     seq = MotionSequence(
         poses=poses.astype(np.float32),

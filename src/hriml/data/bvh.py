@@ -50,7 +50,8 @@ from hriml.data.joint_maps import (
     get_joint_map,
     make_joint_map,
 )
-from hriml.data.plausibility import ARM_LENGTH_RANGE_M, FRAME_RATE_RANGE_HZ, in_range, median_arm_length
+from hriml.data.plausibility import ARM_LENGTH_RANGE_M  # noqa: F401 (re-exported for older imports)
+from hriml.data.plausibility import FRAME_RATE_RANGE_HZ, check_arm_length, in_range
 from hriml.data.sequence import MotionSequence, resample
 from hriml.skeleton import get_layout
 
@@ -538,14 +539,8 @@ def load_bvh(
         )
 
     if check_units:
-        arm = median_arm_length(poses, lay)
-        lo, hi = ARM_LENGTH_RANGE_M
-        if arm is not None and not lo <= arm <= hi:
-            raise ValueError(
-                f"{where}: with unit scale {scale_m:g} m per unit (joint map {jm.name!r}) the arms are {arm:.3g} m "
-                f"long (shoulder-elbow-wrist), outside a human's {lo}-{hi} m: the unit scale is likely wrong "
-                "(pass scale=, or check_units=False for a non-human skeleton)"
-            )
+        check_arm_length(poses, lay, where, f"unit scale {scale_m:g} m per unit (joint map {jm.name!r})",
+                         "the unit scale is likely wrong (pass scale=, or check_units=False for a non-human skeleton)")
 
     seq = MotionSequence(
         poses=poses.astype(np.float32),

@@ -24,6 +24,7 @@ from hriml.skeleton import Layout, get_layout
 
 __all__ = [
     "ARM_LENGTH_RANGE_M",
+    "check_arm_length",
     "BONE_LENGTH_RANGE_M",
     "HUMAN_BONE_RANGE_M",
     "FRAME_RATE_RANGE_HZ",
@@ -57,6 +58,16 @@ DEFAULT_MAX_GAP_S = 1.0
 def in_range(value: float, bounds: tuple[float, float]) -> bool:
     """``bounds[0] <= value <= bounds[1]`` (False for NaN)."""
     return bool(bounds[0] <= value <= bounds[1])
+
+
+def check_arm_length(poses: np.ndarray, layout: str | Layout, where: str, scale_text: str, fix: str) -> None:
+    """Refuse ``poses`` (metres) whose median arm lies outside :data:`ARM_LENGTH_RANGE_M`: one ValueError
+    ``"<where>: with <scale_text> the arms are <x> m long (shoulder-elbow-wrist), outside a human's ...: <fix>"``."""
+    arm = median_arm_length(poses, layout)
+    lo, hi = ARM_LENGTH_RANGE_M
+    if arm is not None and not lo <= arm <= hi:
+        raise ValueError(f"{where}: with {scale_text} the arms are {arm:.3g} m long (shoulder-elbow-wrist), outside "
+                         f"a human's {lo}-{hi} m: {fix}")
 
 
 def median_arm_length(poses: np.ndarray, layout: str | Layout) -> float | None:
