@@ -131,7 +131,7 @@ def train_forecast(cfg: DictConfig) -> dict:
     import lightning as L
     from hydra.utils import instantiate
 
-    from hriml.training.checkpoint import load_forecast_module
+    from hriml.training.checkpoint import init_from_checkpoint, load_forecast_module
     from hriml.training.evaluation import evaluate_forecaster, plot_results, write_results
 
     run_dir = run_dir_of(cfg)
@@ -147,6 +147,12 @@ def train_forecast(cfg: DictConfig) -> dict:
     dm = instantiate(cfg.data, _convert_="all")
     dm.setup("fit")
     module = build_module(cfg, dm)
+    if cfg.get("init_from"):
+        if resume:
+            raise ValueError("init_from and ckpt_path together: resume a run (ckpt_path) or start one from another "
+                             "run's weights (init_from), not both")
+        init_from_checkpoint(module, cfg.init_from)
+        log.info("weights from %s (fine-tuning)", cfg.init_from)
     log.info("data: %d train / %d val windows (%d+%d frames at %g FPS, layout %s) in %.1fs",
              len(dm.dataset("train")), len(dm.dataset("val")), dm.t_in, dm.t_out, dm.fps, dm.layout,
              time.perf_counter() - t0)

@@ -14,6 +14,8 @@ defaults:
 seed: 0
 threads: null          # torch intra-op threads (null: torch's default); sweeps set 1 per job
 ckpt_path: null        # resume: a checkpoint file, or "last" for <run dir>/checkpoints/last.ckpt
+init_from: null        # fine-tune: start from another run's weights (same model, layout, window), e.g. a
+                       # synthetic-pretrained best.ckpt with data=cmu; optimiser and steps start afresh
 optim:
   lr: 0.005            # seed §III: Adam, learning rate 0.005
   weight_decay: 0.0

@@ -21,7 +21,7 @@ import torch
 
 from hriml.training.forecast_module import MODEL_KIND, ForecastModule
 
-__all__ = ["load_checkpoint", "load_forecast_module"]
+__all__ = ["load_checkpoint", "load_forecast_module", "init_from_checkpoint"]
 
 
 def load_checkpoint(path: str | Path) -> dict:
@@ -63,3 +63,28 @@ def load_forecast_module(path: str | Path) -> ForecastModule:
     except RuntimeError as e:
         raise ValueError(f"ckpt={path}: weights do not fit the model its config describes ({str(e)[:300]})") from None
     return module.eval()
+
+
+# settings a fine-tuned model must share with the checkpoint its weights come from (the network's own
+# settings must give the same weights; training-only ones such as dropout may differ)
+_SAME = ("layout", "t_in", "t_out", "canonicalize")
+_TRAINING_ONLY_NET_KEYS = ("dropout",)
+
+
+def init_from_checkpoint(module: ForecastModule, path: str | Path) -> ForecastModule:
+    """Start ``module`` from the weights (and body-frame scale) of the forecaster checkpoint at ``path``:
+    fine-tuning, e.g. a synthetic-pretrained model on real data (``hriml-train data=cmu init_from=<best.ckpt>``).
+    The optimiser and step count start afresh. The checkpoint must describe the same network (up to its
+    dropout), layout and window: one ValueError naming every setting that differs."""
+    source = load_forecast_module(path)
+    mine, theirs = dict(module.hparams), dict(source.hparams)
+    differ = [(k, mine.get(k), theirs.get(k)) for k in _SAME if mine.get(k) != theirs.get(k)]
+    net_a, net_b = dict(mine.get("net") or {}), dict(theirs.get("net") or {})
+    differ += [(f"net.{k}", net_a.get(k), net_b.get(k)) for k in sorted(set(net_a) | set(net_b))
+               if k not in _TRAINING_ONLY_NET_KEYS and net_a.get(k) != net_b.get(k)]
+    if differ:
+        detail = "; ".join(f"{k}: this run {a!r}, checkpoint {b!r}" for k, a, b in differ)
+        raise ValueError(f"init_from={path}: the checkpoint is another model ({detail})")
+    module.load_state_dict(source.state_dict())
+    module.hparams["scale"] = theirs["scale"]  # the body-frame scale came with the weights (a buffer)
+    return module
