@@ -21,6 +21,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import torch
 import pytest
 from omegaconf import OmegaConf
 from scipy.spatial.transform import Rotation
@@ -434,3 +435,56 @@ def test_cmu_config_builds_windows(cmu_folder):
     x, y = dm.dataset("train")[0][:2]
     assert tuple(x.shape) == (15, 8, 3) and tuple(y.shape) == (8, 8, 3)
     assert len(dm.dataset("val")) > 0 and len(dm.dataset("test")) > 0
+
+
+# --- data=mixed: synthetic and real training windows at a ratio --------------------------------------------
+
+def _long_amc(path: Path, repeats: int) -> None:
+    """03_01's 240 trimmed frames played ``repeats`` times (renumbered): long enough for training windows."""
+    lines = AMC_03_01.read_text().splitlines()
+    head = [ln for ln in lines[:3] if not ln.strip().isdigit()]
+    frames, block = [], []
+    for ln in lines[len(head):]:
+        if ln.strip().isdigit():
+            if block:
+                frames.append(block)
+            block = []
+        else:
+            block.append(ln)
+    frames.append(block)
+    out = list(head)
+    for k, block in enumerate(frames * repeats):
+        out += [str(k + 1), *block]
+    path.write_text("\n".join(out) + "\n")
+
+
+def _mixed(cmu_folder, share):
+    from hriml.data.datamodule import ForecastDataModule
+
+    _long_amc(cmu_folder / "asfamc" / "03" / "03_01.amc", 4)  # 8 s: 76 training windows at 15 FPS
+
+    return ForecastDataModule(source="mixed", root=str(cmu_folder), layout="UPPER8", include_bvh=False,
+                              val_trials=["03_02"], test_trials=["03_03"], real_share=share, batch_size=16,
+                              synthetic={"n_subjects": 3, "sequences_per_subject": 1, "duration_s": 12.0,
+                                         "val_subjects": ["S02"], "test_subjects": ["S03"]})
+
+
+@pytest.mark.parametrize("share", [0.0, 0.25, 0.8, 1.0])
+def test_mixed_draws_the_real_share_of_training_windows_and_scores_on_real(cmu_folder, share):
+    dm = _mixed(cmu_folder, share)
+    dm.setup("fit")
+    assert {s.meta["origin"] for s in dm.splits["val"] + dm.splits["test"]} == {"real"}
+    assert {s.meta["origin"] for s in dm.splits["train"]} == {"real", "synthetic"}
+    ds = dm.dataset("train")
+    origin = np.array([dm.splits["train"][k].meta["origin"] == "real" for k in ds.sequence_indices()])
+    drawn = np.concatenate([dm.train_dataloader().sampler.order(e).numpy() for e in range(20)])
+    assert origin[drawn].mean() == pytest.approx(share, abs=0.02)
+    loader = dm.train_dataloader()  # the same seed and epoch draw the same windows: resumable
+    assert torch.equal(loader.sampler.order(3), dm.train_dataloader().sampler.order(3))
+
+
+def test_mixed_refuses_a_share_outside_0_1(cmu_folder):
+    dm = _mixed(cmu_folder, 1.5)
+    dm.setup("fit")
+    with pytest.raises(ValueError, match="real_share must be in \\[0, 1\\]"):
+        dm.train_dataloader()

@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from hriml.checks import finite_number
 from hriml.data.resumable import ResumableLoader
 from hriml.data.plausibility import DEFAULT_MAX_GAP_S
 from hriml.data.sequence import MotionSequence, resample
@@ -70,6 +71,8 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
 
     source, fps, layout = cfg["source"], float(cfg["fps"]), cfg["layout"]
     observed = observed_options(cfg.get("observed"))  # checked before the (slow) loading
+    if source == "mixed":
+        return _mixed_splits(cfg)
     if source == "synthetic":
         from hriml.data.synthetic import generate_dataset, split_by_subject
 
@@ -120,11 +123,23 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
         seqs, files = _load_csv_files(_expand(cfg.get("paths") or [], (".csv",)), layout, cfg)
         splits = _split_files(seqs, files, cfg)
     else:
-        raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv, inhard or cmu")
+        raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv, inhard, cmu or mixed")
     splits = {k: [resample(s, fps).to_layout(layout) for s in v] for k, v in splits.items()}
     if observed is not None:
         splits = observe_splits(splits, observed["rig"], observed["splits"], observed["seed"], observed["distance_m"])
     return splits
+
+
+def _mixed_splits(cfg: dict) -> dict[str, list[MotionSequence]]:
+    """``data=mixed``: training sequences of the synthetic generator and of CMU (``meta["origin"]`` says which);
+    validation and test are CMU's only, so the best checkpoint and the score are on real motion."""
+    syn = load_sources({**cfg, "source": "synthetic"})
+    real = load_sources({**cfg, "source": "cmu"})
+    for origin, splits in (("synthetic", syn), ("real", real)):
+        for seqs in splits.values():
+            for s in seqs:
+                s.meta = {**(s.meta if isinstance(s.meta, dict) else {}), "origin": origin}
+    return {"train": syn["train"] + real["train"], "val": real["val"], "test": real["test"]}
 
 
 def _load_csv_files(files: list[Path], layout: str, cfg: dict) -> tuple[list[MotionSequence], list[Path]]:
@@ -247,6 +262,7 @@ class ForecastDataModule(L.LightningDataModule):
         val_trials: Sequence[str] | None = None,
         test_trials: Sequence[str] | None = None,
         include_bvh: bool = True,
+        real_share: float = 0.5,
         observed: dict | None = None,
     ):
         super().__init__()
@@ -258,6 +274,7 @@ class ForecastDataModule(L.LightningDataModule):
             max_gap_s=max_gap_s, check_units=check_units, val_files=val_files,
             test_files=test_files, val_subjects=val_subjects, test_subjects=test_subjects,
             val_trials=val_trials, test_trials=test_trials, include_bvh=include_bvh,
+            real_share=finite_number("data.real_share", real_share, 0.0),
             observed=observed_options(observed),  # a bad key fails here, not after the data are loaded
         )
         self.fps, self.layout = float(fps), layout
@@ -316,8 +333,25 @@ class ForecastDataModule(L.LightningDataModule):
         """Shuffled full batches in an order fixed by the seed (``torch.initial_seed()``, set by ``seed``) and the
         epoch, resumed mid-epoch after a kill (:class:`~hriml.data.resumable.ResumableLoader`)."""
         return ResumableLoader(self.dataset("train"), self.batch_size, seed=torch.initial_seed() % 2**31,
-                               progress=self._batches_trained, num_workers=self.num_workers,
-                               persistent_workers=self.num_workers > 0)
+                               progress=self._batches_trained, weights=self.train_weights(),
+                               num_workers=self.num_workers, persistent_workers=self.num_workers > 0)
+
+    def train_weights(self) -> torch.Tensor | None:
+        """``data=mixed``: per-window sampling weights that draw a ``real_share`` of the training windows from
+        the real sequences and the rest from the synthetic ones (``None``: uniform, every other source)."""
+        if self.cfg["source"] != "mixed":
+            return None
+        share = self.cfg["real_share"]
+        if share > 1:
+            raise ValueError(f"data.real_share must be in [0, 1], got {share!r}")
+        ds = self.dataset("train")
+        real = torch.tensor([self.splits["train"][k].meta.get("origin") == "real" for k in ds.sequence_indices()])
+        n_real, n_syn = int(real.sum()), int((~real).sum())
+        if (share > 0 and n_real == 0) or (share < 1 and n_syn == 0):
+            raise ValueError(f"data=mixed: {n_real} real and {n_syn} synthetic training windows cannot give "
+                             f"real_share={share:g}")
+        w = torch.where(real, share / max(n_real, 1), (1 - share) / max(n_syn, 1))
+        return w.double()
 
     def val_dataloader(self) -> DataLoader:
         return self._loader("val", False)

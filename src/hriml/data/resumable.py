@@ -23,17 +23,23 @@ __all__ = ["EpochSeededSampler", "ResumableLoader"]
 
 
 class EpochSeededSampler(Sampler[int]):
-    """Indices ``0..n-1`` in the order ``torch.randperm(n, generator=Generator(seed * 1_000_003 + epoch))``.
+    """Indices ``0..n-1`` in the order ``torch.randperm(n, generator=Generator(seed * 1_000_003 + epoch))``; with
+    ``weights`` (``(n,)``, e.g. to mix two data sets at a ratio) ``n`` weighted draws with replacement instead.
 
     ``progress()`` returns the number of batches already trained on (``None`` without a trainer); on
     ``iter()`` the sampler starts at batch ``progress() % batches_per_epoch`` of epoch
     ``progress() // batches_per_epoch``. Without ``progress`` each ``iter()`` starts the next epoch.
     """
 
-    def __init__(self, n: int, batch_size: int, seed: int, progress: Callable[[], int | None] | None = None):
+    def __init__(self, n: int, batch_size: int, seed: int, progress: Callable[[], int | None] | None = None,
+                 weights: torch.Tensor | None = None):
         if n < batch_size:
             raise ValueError(f"EpochSeededSampler: {n} samples make no full batch of {batch_size}")
+        if weights is not None and (weights.shape != (n,) or not bool(torch.isfinite(weights).all())
+                                    or bool((weights < 0).any()) or float(weights.sum()) <= 0):
+            raise ValueError(f"EpochSeededSampler: weights must be {n} finite values >= 0, not all 0")
         self.n, self.batch_size, self.seed, self.progress = int(n), int(batch_size), int(seed), progress
+        self.weights = None if weights is None else weights.double()
         self._epochs_started = 0
 
     @property
@@ -41,7 +47,10 @@ class EpochSeededSampler(Sampler[int]):
         return self.n // self.batch_size  # the loader drops the last, partial batch
 
     def order(self, epoch: int) -> torch.Tensor:
+        """Epoch ``epoch``'s indices: a permutation, or with ``weights`` ``n`` draws with replacement."""
         g = torch.Generator().manual_seed(self.seed * 1_000_003 + int(epoch))
+        if self.weights is not None:
+            return torch.multinomial(self.weights, self.n, replacement=True, generator=g)
         return torch.randperm(self.n, generator=g)
 
     def _position(self) -> tuple[int, int]:
@@ -64,8 +73,8 @@ class ResumableLoader(DataLoader):
     """``DataLoader`` over an :class:`EpochSeededSampler` (full batches only), stateful for Lightning."""
 
     def __init__(self, dataset: Dataset, batch_size: int, seed: int, progress: Callable[[], int | None] | None = None,
-                 **kwargs):
-        sampler = EpochSeededSampler(len(dataset), batch_size, seed, progress)
+                 weights: torch.Tensor | None = None, **kwargs):
+        sampler = EpochSeededSampler(len(dataset), batch_size, seed, progress, weights)
         # a generator of its own: each iter() draws a worker base seed, which must not advance the global RNG
         # (dropout's), or a run resumed at an epoch boundary would draw other dropout masks
         generator = torch.Generator().manual_seed(int(seed))
