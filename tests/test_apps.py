@@ -77,7 +77,7 @@ def test_table1_sweep_covers_every_row_and_three_seeds_and_slurm_is_a_config_awa
     cfg = _compose(["experiment=table1_ablation"], hydra_cfg=True)
     params = cfg.hydra.sweeper.params
     models = params.model.split(",")
-    assert len(models) == 8 and "seq2seq_beam" in models and "seq2seq_base" in models
+    assert len(models) == 9 and "seq2seq_beam" in models and "seq2seq_base" in models and "simlpe" in models
     assert len(params.seed.split(",")) >= 3
     assert "joblib" in cfg.hydra.launcher._target_.lower()
     slurm = _compose(["experiment=table1_ablation", "hydra/launcher=submitit_slurm"], hydra_cfg=True)

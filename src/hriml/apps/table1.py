@@ -25,7 +25,7 @@ from hriml.training.evaluation import ACCURACY_DEFINITION, atomic_write_text, ho
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
 ROW_ORDER = ["seq2seq_base", "seq2seq_rc", "seq2seq_rc_bi", "seq2seq_am_rc_bi", "seq2seq_t2v32", "seq2seq_t2v64",
-             "seq2seq_t2v128", "seq2seq_beam"]
+             "seq2seq_t2v128", "seq2seq_beam", "simlpe"]
 ROW_TITLES = {
     "seq2seq_base": "Seq2Seq (2 layers)",
     "seq2seq_rc": "RC + Seq2Seq",
@@ -35,6 +35,7 @@ ROW_TITLES = {
     "seq2seq_t2v64": "Time2Vec 64 + AM + RC + Bi-RNN (chosen)",
     "seq2seq_t2v128": "Time2Vec 128 + AM + RC + Bi-RNN",
     "seq2seq_beam": "Time2Vec 64 + AM + RC + Bi-RNN + beam search",
+    "simlpe": "siMLPe (Guo et al. 2023: DCT + MLP, non-recurrent baseline)",
     "zero_velocity": "zero-velocity baseline",
     "constant_velocity": "constant-velocity baseline",
 }

@@ -29,7 +29,7 @@ from hriml.files import atomic_write, atomic_write_text
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
 ROWS = ("seq2seq_base", "seq2seq_rc", "seq2seq_rc_bi", "seq2seq_am_rc_bi", "seq2seq_t2v32", "seq2seq_t2v64",
-        "seq2seq_t2v128", "seq2seq_beam")
+        "seq2seq_t2v128", "seq2seq_beam", "simlpe")
 
 
 def cpu_model() -> str:
