@@ -39,6 +39,7 @@ from hriml.training.metrics import HORIZONS_MS
 
 HERE = Path(__file__).resolve().parent
 LAYOUT = "UPPER8"
+RUNS = Path("outputs/real_motion").resolve()  # the training runs (ignored by git; a finished run is reused)
 LR = {"simlpe": 3e-4}  # siMLPe's own learning rate (official code); the Seq2Seq rows keep the seed's 0.005
 
 
@@ -50,17 +51,34 @@ def data_config(name: str, **over) -> dict:
     return d
 
 
-def train(model: str, seed: int, steps: int, cmu: Path, out: Path) -> Path:
-    run = out / "runs" / f"{model}_s{seed}"
-    if not (run / "metrics.json").is_file():
-        args = ["data=cmu", f"data.root={cmu}", f"data.layout={LAYOUT}", f"model={model}", f"seed={seed}",
-                f"trainer.max_steps={steps}", "trainer.val_check_interval=250", "logger=none",
-                "evaluate.figures=false", "threads=1", f"hydra.run.dir={run}"]
+REGIMES = ("real", "synthetic", "synthetic_to_real", "mixed")
+
+
+def _data_args(regime: str, cmu: Path) -> list[str]:
+    if regime == "synthetic":
+        return ["data=synthetic"]
+    if regime == "mixed":
+        return ["data=mixed", f"data.root={cmu}", "data.real_share=0.5"]
+    return ["data=cmu", f"data.root={cmu}"]
+
+
+def train(model: str, seed: int, steps: int, cmu: Path, out: Path, regime: str = "real") -> Path:
+    """The best checkpoint of ``model`` trained in ``regime`` (trained once; a finished run is reused).
+    ``synthetic_to_real``: the synthetic run's best checkpoint fine-tuned on CMU for half the steps."""
+    run = RUNS / f"{model}_{regime}_s{seed}"
+    done = (run / "metrics.json").is_file() and Path(json.loads((run / "metrics.json").read_text())["best_checkpoint"]).is_file()
+    if not done:
+        args = [*_data_args(regime, cmu), f"data.layout={LAYOUT}", f"model={model}", f"seed={seed}",
+                f"trainer.max_steps={steps // 2 if regime == 'synthetic_to_real' else steps}",
+                "trainer.val_check_interval=250", "logger=none", "evaluate.figures=false", "threads=1",
+                f"hydra.run.dir={run}"]
         if model in LR:
             args.append(f"optim.lr={LR[model]}")
+        if regime == "synthetic_to_real":
+            args.append(f"init_from={train(model, seed, steps, cmu, out, 'synthetic')}")
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "hriml.apps.train", *args], check=True, capture_output=True)
-        print(f"trained {model} seed {seed} in {time.perf_counter() - t0:.0f} s", flush=True)
+        print(f"trained {model} ({regime}) seed {seed} in {time.perf_counter() - t0:.0f} s", flush=True)
     return Path(json.loads((run / "metrics.json").read_text())["best_checkpoint"])
 
 
@@ -81,6 +99,7 @@ def main(argv=None) -> int:
     ap.add_argument("--models", nargs="+", default=["simlpe", "seq2seq_t2v64"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--regimes", nargs="+", default=["real"], choices=REGIMES)
     ap.add_argument("--out", type=Path, default=HERE)
     args = ap.parse_args(argv)
     cmu_cfg = data_config("cmu", root=str(args.cmu))
@@ -91,12 +110,16 @@ def main(argv=None) -> int:
     fitted = {"damped_velocity": fit_damped_velocity(train_ds), "ridge": fit_ridge(train_ds, LAYOUT)}
     print(f"damped velocity: decay {float(fitted['damped_velocity'].decay):.3f} per frame (fitted on the training trials)")
     rows = []
-    for model in args.models:
-        for seed in args.seeds:
-            fc = load_forecast_module(train(model, seed, args.steps, args.cmu, args.out)).forecaster
-            for name, ds in sets.items():
-                others = fitted if (model, seed) == (args.models[0], args.seeds[0]) else None
-                rows += rows_of(evaluate_forecaster(fc, ds, cmu_dm.fps, others=others), cmu_dm.fps, name, model, seed)
+    first = True
+    for regime in args.regimes:
+        for model in args.models:
+            for seed in args.seeds:
+                fc = load_forecast_module(train(model, seed, args.steps, args.cmu, args.out, regime)).forecaster
+                label = f"{model} ({regime})"
+                for name, ds in sets.items():
+                    result = evaluate_forecaster(fc, ds, cmu_dm.fps, others=fitted if first else None)
+                    rows += rows_of(result, cmu_dm.fps, name, label, seed)
+                first = False
     df = pd.DataFrame(rows).drop_duplicates(subset=["data", "method", "seed"])
     write(df, args)
     return 0
@@ -107,10 +130,12 @@ def write(df: pd.DataFrame, args) -> None:
     cols = [f"{p}mpjpe_mm_{ms}" for p in ("", "rel_") for ms in HORIZONS_MS]
     md = ["# Forecasters on real motion capture (CMU)", "",
           f"Regenerate: `python experiments/real_motion/run.py --cmu {args.cmu} --mocap {args.mocap} --models "
-          f"{' '.join(args.models)} --seeds {' '.join(map(str, args.seeds))} --steps {args.steps}`.", "",
+          f"{' '.join(args.models)} --seeds {' '.join(map(str, args.seeds))} --steps {args.steps} --regimes "
+          f"{' '.join(args.regimes)}`.", "",
           f"MPJPE (mm), {LAYOUT}, 15 FPS, 2 s in / 1 s out. `mpjpe`: world frame; `rel_mpjpe`: neck-relative (neck "
-          "subtracted, left out). Models trained on the CMU training trials only (real-only), best checkpoint on "
-          "the validation trial; mean ± std over seeds. `cmu_test`: the held-out CMU trial; `mocap`: the five "
+          "subtracted, left out). Regimes: real (the CMU training trials), synthetic (the generator only), "
+          "synthetic_to_real (the synthetic run fine-tuned on CMU for half the steps), mixed (half the training "
+          "windows from each); best checkpoint on the validation split of that regime's data; mean ± std over seeds. `cmu_test`: the held-out CMU trial; `mocap`: the five "
           "test files (never trained on). Damped velocity and ridge: fitted on the training trials.", ""]
     for data, g in df.groupby("data", sort=False):
         agg = g.groupby("method", sort=False)[cols].agg(lambda v: _pm(np.asarray(v, float)))
