@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # annotations only
     import numpy as np
 
-__all__ = ["NonFiniteError", "finite_number", "points3"]
+__all__ = ["NonFiniteError", "finite_number", "whole_number", "points3"]
 
 
 class NonFiniteError(ValueError):
@@ -30,6 +30,15 @@ def finite_number(what: str, value, low: float | None = None, strict: bool = Fal
         bound = "" if low is None else f" {'>' if strict else '>='} {low:g}"
         raise ValueError(f"{what} must be a finite number{bound}, got {value!r}")
     return v
+
+
+def whole_number(what: str, value, low: int) -> int:
+    """``int(value)`` if it is a finite whole number ``>= low`` (not a bool, a string or None), else one
+    ValueError ``"<what> must be a whole number >= <low>, got <value>"``."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or int(value) != value or value < low:
+        raise ValueError(f"{what} must be a whole number >= {low}, got {value!r}")
+    return int(value)
 
 
 def points3(what: str, value, min_count: int = 1, meaning: str = "positions in metres") -> np.ndarray:

@@ -29,10 +29,11 @@ def check_config_types(cfg: DictConfig, types: dict) -> None:
     """One ValueError naming the first key of ``types`` (dotted, e.g. ``trainer.max_steps``) whose value in
     ``cfg`` is not of its type(s): ``seed=abc`` fails before any data is loaded, naming ``seed``. Keys absent
     from ``cfg`` are skipped; a missing mandatory value raises OmegaConf's error (a user error too)."""
+    absent = object()
     for key, want in types.items():
-        if OmegaConf.select(cfg, key, default="__absent__", throw_on_missing=True) == "__absent__":
+        value = OmegaConf.select(cfg, key, default=absent, throw_on_missing=True)
+        if value is absent:
             continue
-        value = OmegaConf.select(cfg, key)
         if not _matches(value, want):
             wants = want if isinstance(want, tuple) else (want,)
             expected = " or ".join(_TYPE_NAMES.get(t, t.__name__) for t in wants)

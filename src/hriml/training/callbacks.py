@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from lightning.pytorch.utilities.exceptions import SIGTERMException
 
-from hriml.checks import finite_number
+from hriml.checks import finite_number, whole_number
 
 __all__ = ["LastCheckpoint", "RngState"]
 
@@ -37,9 +37,8 @@ class LastCheckpoint(L.Callback):
                  filename: str = "last.ckpt"):
         if every_s is not None:
             every_s = finite_number("callbacks.last_checkpoint.every_s", every_s, 0.0, strict=True)
-        if every_n_steps is not None and (isinstance(every_n_steps, bool) or int(every_n_steps) != every_n_steps
-                                          or every_n_steps < 1):
-            raise ValueError(f"callbacks.last_checkpoint.every_n_steps must be a whole number >= 1, got {every_n_steps!r}")
+        if every_n_steps is not None:
+            every_n_steps = whole_number("callbacks.last_checkpoint.every_n_steps", every_n_steps, 1)
         self.dirpath, self.every_s, self.every_n_steps, self.filename = dirpath, every_s, every_n_steps, filename
         self._t_last = time.monotonic()
         self._step_last = -1
@@ -58,7 +57,7 @@ class LastCheckpoint(L.Callback):
         log.debug("last.ckpt at step %d (%s)", trainer.global_step, why)
 
     def _due(self, step: int) -> bool:
-        if self.every_n_steps is not None and step % int(self.every_n_steps) == 0:
+        if self.every_n_steps is not None and step % self.every_n_steps == 0:
             return True
         return self.every_s is not None and time.monotonic() - self._t_last >= self.every_s
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 import numpy as np
 import torch
 from scipy.optimize import minimize_scalar
-from torch.utils.data import DataLoader
 
 from hriml.models.linear_baselines import DampedVelocity, LastFramesLinear
 from hriml.models.pose_forecaster import PoseForecaster

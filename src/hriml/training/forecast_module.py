@@ -8,7 +8,7 @@ import lightning as L
 import torch
 
 from hriml import kinds
-from hriml.checks import NonFiniteError, finite_number
+from hriml.checks import NonFiniteError, finite_number, whole_number
 from hriml.models.pose_forecaster import PoseForecaster
 from hriml.models.registry import build_forecast_net
 from hriml.models.seq2seq import gmm_nll
@@ -151,17 +151,11 @@ def _noise(input_noise_m):
     return noise if any(noise) else None
 
 
-def _count(what: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) or value < low:
-        raise ValueError(f"{what} must be a whole number >= {low}, got {value!r}")
-    return int(value)
-
-
 def _check_hparams(layout, t_in, t_out, fps, scale, lr, weight_decay, scheduler, loss) -> None:
     """One ValueError naming the first hyper-parameter that no forecaster can have."""
     get_layout(layout)  # KeyError naming the known layouts
-    _count("t_in (past frames)", t_in, 2)
-    _count("t_out (future frames)", t_out, 1)
+    whole_number("t_in (past frames)", t_in, 2)
+    whole_number("t_out (future frames)", t_out, 1)
     finite_number("fps", fps, 0.0, strict=True)
     finite_number("optim.lr", lr, 0.0, strict=True)
     finite_number("optim.weight_decay", weight_decay, 0.0)
