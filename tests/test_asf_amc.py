@@ -424,12 +424,14 @@ def test_cmu_bad_splits_and_folders(cmu_folder, tmp_path):
 
 def test_cmu_config_builds_windows(cmu_folder):
     conf = OmegaConf.load(CONF)
-    assert conf.source == "cmu" and conf.val_trials == ["03_03"] and conf.test_trials == ["01_14"]
-    assert all(isinstance(t, str) for t in [*conf.val_trials, *conf.test_trials])
+    # the default holds out a subject for test (a person never trained on) and two trials for validation
+    assert conf.source == "cmu" and conf.val_trials == ["01_13", "01_14"] and conf.test_subjects == ["03"]
+    assert conf.test_trials is None and conf.val_subjects is None
+    assert all(isinstance(t, str) for t in [*conf.val_trials, *conf.test_subjects])
     kw = OmegaConf.to_container(conf)
     kw.pop("_target_")
-    kw.update(root=str(cmu_folder), val_trials=["03_02"], test_trials=["03_03"], past_s=1.0, future_s=0.5,
-              layout="UPPER8")
+    kw.update(root=str(cmu_folder), val_trials=["03_02"], test_trials=["03_03"], test_subjects=None, past_s=1.0,
+              future_s=0.5, layout="UPPER8")
     dm = ForecastDataModule(**kw)
     dm.setup("fit")
     x, y = dm.dataset("train")[0][:2]
@@ -488,3 +490,36 @@ def test_mixed_refuses_a_share_outside_0_1(cmu_folder):
     dm.setup("fit")
     with pytest.raises(ValueError, match="real_share must be in \\[0, 1\\]"):
         dm.train_dataloader()
+
+
+# --- experiment=real_motion: the chosen recipe trains end to end on CMU files ------------------------------
+
+def test_the_real_motion_preset_is_the_reported_recipe_and_trains(cmu_folder, tmp_path):
+    import importlib.util
+    import json
+
+    from hydra import compose, initialize_config_module
+
+    import hriml.apps.train as train_app
+
+    spec = importlib.util.spec_from_file_location(
+        "real_motion_run", Path(__file__).resolve().parents[1] / "experiments" / "real_motion" / "run.py")
+    run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run)
+    for trial, repeats in (("01", 4), ("02", 2), ("03", 2)):  # 8 s of training, 4 s each for val and test
+        _long_amc(cmu_folder / "asfamc" / "03" / f"03_{trial}.amc", repeats)
+    over = ["experiment=real_motion", f"data.root={cmu_folder}", "data.include_bvh=false", "data.val_trials=[03_02]",
+            "data.test_trials=[03_03]", "data.test_subjects=null", "trainer.max_steps=6", "trainer.val_check_interval=3",
+            "logger=none", "evaluate.figures=false", "callbacks.progress_bar.refresh_rate=0", f"+run_dir={tmp_path / 'run'}"]
+    with initialize_config_module("hriml.conf", version_base="1.3"):
+        cfg = compose("train", overrides=over)
+        ref = compose("train", overrides=["data=cmu", "model=simlpe", "data.layout=UPPER8",
+                                          f"optim.lr={run.LR['simlpe']}", *run.RECIPES["poseroot_mirror_phases_b64"]])
+    # the preset is the recipe that experiments/real_motion reports (run.py's row "simlpe poseroot_mirror_phases_b64")
+    for key in ("data.layout", "data.batch_size", "data.train_phases", "optim.lr", "model.loss", "augment.mirror",
+                "model.velocity_weight", "model.net.n_blocks"):
+        assert OmegaConf.select(cfg, key) == OmegaConf.select(ref, key), key
+    metrics = train_app.train(cfg)
+    saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert saved["model"] == "simlpe" and np.isfinite(metrics["model/rel_mpjpe_mm_330"])
+    assert np.isfinite(saved["zero_velocity/rel_mpjpe_mm_1000"])

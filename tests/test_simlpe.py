@@ -75,6 +75,16 @@ def test_a_fresh_model_is_exactly_zero_velocity(t_in, t_out):
     assert torch.equal(y, x[:, -1:].expand(3, t_out, F))  # fc_out is zero: y = x_T exactly
 
 
+def test_a_wider_hidden_dim_counts_its_parameters_and_starts_at_zero_velocity():
+    m = SiMLPe(F, 15, 30, n_blocks=16, hidden_dim=128)
+    # fc_in F -> 128 and fc_out 128 -> F; per block: temporal FC 30 * 30 + 30, spatial LN 2 * 128
+    assert count_parameters(m) == (51 * 128 + 128) + (128 * 51 + 51) + 16 * (30 * 30 + 30 + 2 * 128)
+    x = torch.randn(2, 30, F)
+    assert torch.equal(m(x), x[:, -1:].expand(2, 15, F))
+    with pytest.raises(ValueError, match="hidden_dim must be an integer >= 1"):
+        SiMLPe(F, 15, 30, hidden_dim=0)
+
+
 @pytest.mark.parametrize("n", [1, 2, 12, 30])
 def test_dct_is_orthonormal_and_idct_inverts_it(n):
     d = dct_matrix(n).double()

@@ -69,6 +69,7 @@ def build_module(cfg: DictConfig, dm):
         lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay, nll_weight=cfg.model.get("nll_weight", 1.0),
         scheduler=cfg.optim.scheduler, loss=cfg.model.get("loss", "mse"),
         name=cfg.model.name, input_noise_m=cfg.augment.input_noise_m,
+        velocity_weight=cfg.model.get("velocity_weight", 0.0), mirror=cfg.augment.get("mirror", False),
     )
 
 

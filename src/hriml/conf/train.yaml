@@ -25,6 +25,7 @@ augment:
   # up axes; null = clean. [0.012, 0.035, 0.012] matches the simulated thermal + depth rig facing the
   # person (hriml.sensing; its depth axis is the noisy one), for models replayed by hriml-replay.
   input_noise_m: null
+  mirror: false        # mirror half of each training batch left-right (body frame x -> -x, l_/r_ joints swapped)
 evaluate:
   split: test          # after training, the best checkpoint is evaluated on this split
   radius: 0.10         # accuracy = share of predicted joints within this many metres

@@ -17,6 +17,9 @@ For ``bvh`` and ``csv`` every file is a test sequence (evaluation); to train on 
 ``test_files`` to the names (stems) held out. ``check_units`` (``bvh``, ``csv``, ``inhard``; default true): the
 loaders refuse an implausible body size or frame rate (``hriml.data.plausibility``), naming the option to fix.
 
+``train_phases`` (any source; default 1): the training split is resampled at that many evenly spaced start times
+(:func:`_phases`), so a 120 FPS capture gives up to 8 different 15 FPS training sequences; val and test keep one.
+
 ``observed`` (any source; default ``None`` = off): after resampling and layout conversion, the chosen splits'
 sequences are replayed through the simulated thermal + depth rig (``hriml.data.observed``), and their windows
 become ``(rig-observed past, clean future)``: "train on what the robot sees". Keys: ``splits`` (default
@@ -35,7 +38,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from hriml.checks import finite_number
+from hriml.checks import finite_number, whole_number
 from hriml.data.resumable import ResumableLoader
 from hriml.data.plausibility import DEFAULT_MAX_GAP_S
 from hriml.data.sequence import MotionSequence, resample
@@ -124,10 +127,19 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
         splits = _split_files(seqs, files, cfg)
     else:
         raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv, inhard, cmu or mixed")
-    splits = {k: [resample(s, fps).to_layout(layout) for s in v] for k, v in splits.items()}
+    phases = {k: cfg.get("train_phases", 1) if k == "train" else 1 for k in splits}
+    splits = {k: [r.to_layout(layout) for s in v for r in _phases(s, fps, phases[k])] for k, v in splits.items()}
     if observed is not None:
         splits = observe_splits(splits, observed["rig"], observed["splits"], observed["seed"], observed["distance_m"])
     return splits
+
+
+def _phases(seq: MotionSequence, fps: float, phases) -> list[MotionSequence]:
+    """``seq`` resampled to ``fps`` at ``phases`` evenly spaced start times in ``[0, 1 / fps)``: a 120 FPS
+    capture read at 15 FPS holds 8 different 15 FPS sequences, and ``train_phases: 8`` trains on all of them
+    (more distinct windows from the same motion; validation and test keep the one phase starting at 0)."""
+    n = whole_number("data.train_phases", phases, 1)
+    return [resample(seq, fps, start_s=p / (n * fps)) for p in range(n) if p / (n * fps) < max(seq.duration, 1e-9)]
 
 
 def _mixed_splits(cfg: dict) -> dict[str, list[MotionSequence]]:
@@ -263,6 +275,7 @@ class ForecastDataModule(L.LightningDataModule):
         test_trials: Sequence[str] | None = None,
         include_bvh: bool = True,
         real_share: float = 0.5,
+        train_phases: int = 1,
         observed: dict | None = None,
     ):
         super().__init__()
@@ -275,6 +288,7 @@ class ForecastDataModule(L.LightningDataModule):
             test_files=test_files, val_subjects=val_subjects, test_subjects=test_subjects,
             val_trials=val_trials, test_trials=test_trials, include_bvh=include_bvh,
             real_share=finite_number("data.real_share", real_share, 0.0),
+            train_phases=whole_number("data.train_phases", train_phases, 1),
             observed=observed_options(observed),  # a bad key fails here, not after the data are loaded
         )
         self.fps, self.layout = float(fps), layout

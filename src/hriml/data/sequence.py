@@ -69,12 +69,13 @@ class MotionSequence:
         return replace(self, poses=poses, layout=dst, confidence=conf)
 
 
-def resample(seq: MotionSequence, fps: float) -> MotionSequence:
+def resample(seq: MotionSequence, fps: float, start_s: float = 0.0) -> MotionSequence:
     """Resample ``seq`` to ``fps`` by linear interpolation on the time axis (a named pipeline step).
 
     Used to bring INHARD's (and the synthetic generator's) 120 FPS down to the model's 15 FPS. Frame ``k``
-    of the output is at ``k / fps`` seconds; the output spans the input's duration. A NaN joint stays NaN
-    (with confidence 0) wherever either neighbouring input frame is NaN.
+    of the output is at ``start_s + k / fps`` seconds; the output spans the rest of the input's duration
+    (``start_s`` in ``[0, 1 / fps)`` picks one of the sampling phases: the data's ``train_phases``). A NaN
+    joint stays NaN (with confidence 0) wherever either neighbouring input frame is NaN.
 
     Refuses (``ValueError`` naming the sequence, before allocating) an output of more than
     :data:`~hriml.data.plausibility.MAX_FRAMES_PER_SAMPLE` frames per input frame: an upsampling that
@@ -82,13 +83,16 @@ def resample(seq: MotionSequence, fps: float) -> MotionSequence:
     """
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"resample: target fps must be positive, got {fps!r}")
-    if abs(fps - seq.fps) < 1e-9:
+    if not (np.isfinite(start_s) and 0 <= start_s < max(seq.duration, 1e-9)):
+        raise ValueError(f"resample: start_s must be in [0, {seq.duration:.3g} s) for {seq.source or 'sequence'!r}, "
+                         f"got {start_s!r}")
+    if abs(fps - seq.fps) < 1e-9 and start_s == 0:
         return seq
     n_out = check_output_frames(
-        np.floor(seq.duration * fps + 1e-9) + 1, len(seq), f"resample({seq.source or 'sequence'!r}, fps={fps:g})",
+        np.floor((seq.duration - start_s) * fps + 1e-9) + 1, len(seq), f"resample({seq.source or 'sequence'!r}, fps={fps:g})",
         f"the input is {len(seq)} frames at {seq.fps:g} FPS ({seq.duration:.3g} s): check its frame rate",
     )
-    t_out = np.arange(n_out) / fps
+    t_out = start_s + np.arange(n_out) / fps
     pos = t_out * seq.fps  # fractional input index
     i0 = np.clip(np.floor(pos).astype(int), 0, len(seq) - 1)
     i1 = np.clip(i0 + 1, 0, len(seq) - 1)

@@ -9,11 +9,11 @@ w_0 = sqrt(1/N), w_k = sqrt(2/N):
 
     x   = [x_1 .. x_T, x_T .. x_T]          pad with the last pose to N frames (only when t_out > t_in)
     z   = D x                               DCT along time                     (B, N, F)
-    z   = W_in z                            linear along the feature axis      (F -> F)
+    z   = W_in z                            linear along the feature axis      (F -> H)
     h_0 = z^T                               time on the last axis              (B, F, N)
     h_l = h_{l-1} + LN(T_l h_{l-1})         block l: temporal FC (N x N) + layer norm, residual
     h   = h_0 + h_L                         the outer residual around the blocks
-    y   = D^T (W_out h^T)                   linear along the feature axis, IDCT (D^-1 = D^T)
+    y   = D^T (W_out h^T)                   linear along the feature axis (H -> F), IDCT (D^-1 = D^T)
     out = x_T + y[:, :t_out]                residual on the last observed pose, first t_out frames
 
 ``norm_axis`` picks the layer norm's axis: ``spatial`` (over the F features of each DCT coefficient, the
@@ -97,27 +97,32 @@ class SiMLPe(nn.Module):
     """siMLPe pose forecaster, past (B, T, F) -> future (B, t_out, F); the last ``t_in`` frames are used.
 
     ``t_in`` is the data's window length (ForecastModule passes it, like ``n_features`` and ``t_out``);
-    ``n_blocks`` MLP blocks, layer norm along ``norm_axis`` (``spatial`` | ``temporal``).
+    ``n_blocks`` MLP blocks, layer norm along ``norm_axis`` (``spatial`` | ``temporal``); ``hidden_dim`` channels
+    inside the blocks (``None``: the feature dimension F, as in the paper, where F = 66 for 22 joints; a wider
+    H gives a few-joint layout such as UPPER8, F = 24, the paper's capacity).
     """
 
     output = "point"  # no likelihood: no beam search
 
-    def __init__(self, n_features: int, t_out: int, t_in: int, n_blocks: int = 16, norm_axis: str = "spatial"):
+    def __init__(self, n_features: int, t_out: int, t_in: int, n_blocks: int = 16, norm_axis: str = "spatial",
+                 hidden_dim: int | None = None):
         super().__init__()
+        hidden_dim = n_features if hidden_dim is None else hidden_dim
         for name, value, low in [("n_features", n_features, 1), ("t_out", t_out, 1), ("t_in", t_in, 1),
-                                 ("n_blocks", n_blocks, 0)]:
+                                 ("n_blocks", n_blocks, 0), ("hidden_dim", hidden_dim, 1)]:
             if isinstance(value, bool) or int(value) != value or value < low:
                 raise ValueError(f"SiMLPe: {name} must be an integer >= {low}, got {value!r}")
         if norm_axis not in ("spatial", "temporal"):
             raise ValueError(f"SiMLPe: norm_axis must be 'spatial' or 'temporal', got {norm_axis!r}")
         self.n_features, self.t_out, self.t_in = int(n_features), int(t_out), int(t_in)
-        self.n_blocks, self.norm_axis = int(n_blocks), norm_axis
+        self.n_blocks, self.norm_axis, self.hidden_dim = int(n_blocks), norm_axis, int(hidden_dim)
+        H = self.hidden_dim
         self.n_frames = N = max(self.t_in, self.t_out)  # the window the DCT covers (padded if t_out > t_in)
         self.register_buffer("dct", dct_matrix(N), persistent=False)  # fixed: rebuilt from N, not saved
 
-        self.fc_in = nn.Linear(self.n_features, self.n_features)  # W_in, along the feature axis
-        self.blocks = nn.Sequential(*[MLPBlock(self.n_features, N, norm_axis) for _ in range(self.n_blocks)])
-        self.fc_out = nn.Linear(self.n_features, self.n_features)  # W_out, along the feature axis
+        self.fc_in = nn.Linear(self.n_features, H)  # W_in, along the feature axis (F -> H)
+        self.blocks = nn.Sequential(*[MLPBlock(H, N, norm_axis) for _ in range(self.n_blocks)])
+        self.fc_out = nn.Linear(H, self.n_features)  # W_out, along the feature axis (H -> F)
         nn.init.zeros_(self.fc_out.weight)  # y = 0: a fresh model is the zero-velocity forecaster
         nn.init.zeros_(self.fc_out.bias)
 

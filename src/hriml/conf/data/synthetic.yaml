@@ -9,6 +9,7 @@ layout: INHARD17
 batch_size: 8
 eval_batch_size: 256
 train_stride: 1
+train_phases: 1        # training split resampled at this many start times in [0, 1/fps): 8 for 120 -> 15 FPS
 eval_stride: 5
 num_workers: 0
 observed: null         # null = clean inputs; {splits, distance_m, seed, rig}: the chosen splits' past windows are

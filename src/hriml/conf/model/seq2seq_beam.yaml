@@ -16,4 +16,5 @@ net:
 canonicalize: translate_yaw   # body frame from the last observed pose: none | translate | translate_yaw
 nll_weight: 1.0               # mixture NLL weight (gmm output only)
 scale: isotropic              # body-frame coordinates divided by one std (isotropic) or one per axis (per_axis)
-loss: mse                     # seed: MSE; mpjpe = mean Euclidean joint error
+loss: mse                     # seed: MSE; mpjpe = mean joint error; pose_root = pose-relative + neck error
+velocity_weight: 0.0          # siMLPe velocity term (same error on frame-to-frame differences); seed: none
