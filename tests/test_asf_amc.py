@@ -513,9 +513,9 @@ def test_the_real_motion_preset_is_the_reported_recipe_and_trains(cmu_folder, tm
             "logger=none", "evaluate.figures=false", "callbacks.progress_bar.refresh_rate=0", f"+run_dir={tmp_path / 'run'}"]
     with initialize_config_module("hriml.conf", version_base="1.3"):
         cfg = compose("train", overrides=over)
-        ref = compose("train", overrides=["data=cmu", "model=simlpe", "data.layout=UPPER8",
-                                          f"optim.lr={run.LR['simlpe']}", *run.RECIPES["poseroot_mirror_phases_b64"]])
-    # the preset is the recipe that experiments/real_motion reports (run.py's row "simlpe poseroot_mirror_phases_b64")
+        recipe = run.RECIPES["poseroot_mirror_phases_b64_lr1e2"]  # its optim.lr replaces run.LR's default
+        ref = compose("train", overrides=["data=cmu", "model=simlpe", "data.layout=UPPER8", *recipe])
+    # the preset is the recipe that experiments/real_motion reports (its rows "simlpe poseroot_mirror_phases_b64_lr1e2")
     for key in ("data.layout", "data.batch_size", "data.train_phases", "optim.lr", "model.loss", "augment.mirror",
                 "model.velocity_weight", "model.net.n_blocks"):
         assert OmegaConf.select(cfg, key) == OmegaConf.select(ref, key), key

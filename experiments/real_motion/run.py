@@ -68,10 +68,13 @@ RECIPES = {
     "b64": ["data.batch_size=64"],
     "poseroot_mirror_phases_b64": ["model.loss=pose_root", "augment.mirror=true", "data.train_phases=8",
                                    "data.batch_size=64"],
-    "mirror_phases_b64": ["augment.mirror=true", "data.train_phases=8", "data.batch_size=64"],
+    "poseroot_mirror_phases_b64_lr1e3": ["model.loss=pose_root", "augment.mirror=true", "data.train_phases=8",
+                                         "data.batch_size=64", "optim.lr=0.001"],
+    "poseroot_mirror_phases_b64_lr3e3": ["model.loss=pose_root", "augment.mirror=true", "data.train_phases=8",
+                                         "data.batch_size=64", "optim.lr=0.003"],
+    "poseroot_mirror_phases_b64_lr1e2": ["model.loss=pose_root", "augment.mirror=true", "data.train_phases=8",
+                                         "data.batch_size=64", "optim.lr=0.01"],
     "wide_b64": ["model.net.hidden_dim=128", "data.batch_size=64"],
-    "wide_mirror_phases_b64": ["model.net.hidden_dim=128", "augment.mirror=true", "data.train_phases=8",
-                               "data.batch_size=64"],
 }
 
 
@@ -94,7 +97,9 @@ def train(model: str, seed: int, steps: int, cmu: Path, out: Path, regime: str =
             f"hydra.run.dir={run}"]
     if model in LR:
         args.append(f"optim.lr={LR[model]}")
-    args += [a for a in RECIPES[recipe] if regime != "synthetic" or not a.startswith("data.train_phases")]
+    extra = [a for a in RECIPES[recipe] if regime != "synthetic" or not a.startswith("data.train_phases")]
+    keys = {a.split("=", 1)[0] for a in extra}
+    args = [a for a in args if a.split("=", 1)[0] not in keys] + extra  # a recipe's value replaces the default
     if regime == "synthetic_to_real":
         args.append(f"init_from={train(model, seed, steps, cmu, out, 'synthetic', recipe)}")
     if not _finished(run, args):
