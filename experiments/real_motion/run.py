@@ -86,10 +86,12 @@ def _data_args(regime: str, cmu: Path) -> list[str]:
     return ["data=cmu", f"data.root={cmu}"]
 
 
-def train(model: str, seed: int, steps: int, cmu: Path, out: Path, regime: str = "real", recipe: str = "") -> Path:
+def train(model: str, seed: int, steps: int, cmu: Path, out: Path, regime: str = "real", recipe: str = "",
+          only_finished: bool = False) -> Path | None:
     """The best checkpoint of ``model`` trained in ``regime`` with the overrides of ``RECIPES[recipe]`` (trained
     once: a finished run whose ``.hydra/overrides.yaml``, written by Hydra, holds the same overrides is reused).
-    ``synthetic_to_real``: the synthetic run's best checkpoint (same recipe) fine-tuned on CMU for half the steps."""
+    ``synthetic_to_real``: the synthetic run's best checkpoint (same recipe) fine-tuned on CMU for half the steps.
+    ``only_finished``: train nothing; ``None`` where the run has not finished."""
     run = RUNS / f"{model}{'_' + recipe if recipe else ''}_{regime}_s{seed}"
     args = [*_data_args(regime, cmu), f"data.layout={LAYOUT}", f"model={model}", f"seed={seed}",
             f"trainer.max_steps={steps // 2 if regime == 'synthetic_to_real' else steps}",
@@ -101,7 +103,9 @@ def train(model: str, seed: int, steps: int, cmu: Path, out: Path, regime: str =
     keys = {a.split("=", 1)[0] for a in extra}
     args = [a for a in args if a.split("=", 1)[0] not in keys] + extra  # a recipe's value replaces the default
     if regime == "synthetic_to_real":
-        args.append(f"init_from={train(model, seed, steps, cmu, out, 'synthetic', recipe)}")
+        args.append(f"init_from={train(model, seed, steps, cmu, out, 'synthetic', recipe, only_finished)}")
+    if only_finished and not _finished(run, args):
+        return None
     if not _finished(run, args):
         t0 = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "hriml.apps.train", *args], capture_output=True, text=True)
@@ -143,6 +147,7 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="training runs at once (one thread each)")
     ap.add_argument("--out", type=Path, default=HERE)
     ap.add_argument("--fresh", action="store_true", help="drop the rows of earlier invocations from results.csv")
+    ap.add_argument("--evaluate-only", action="store_true", help="train nothing: evaluate the finished runs only")
     args = ap.parse_args(argv)
     specs = [_spec(m) for m in args.models]
     cmu_dm = instantiate(data_config("cmu", root=str(args.cmu)), _convert_="all")
@@ -154,6 +159,9 @@ def main(argv=None) -> int:
     for regime in args.regimes:
         for model, recipe in specs:
             for seed in args.seeds:
+                if ckpts[model, recipe, regime, seed] is None:
+                    print(f"not finished, left out: {model} {recipe} ({regime}) seed {seed}", flush=True)
+                    continue
                 fc = load_forecast_module(ckpts[model, recipe, regime, seed]).forecaster
                 label = f"{model}{' ' + recipe if recipe else ''} ({regime})"
                 for name, ds in sets.items():
@@ -181,7 +189,8 @@ def train_all(specs, args) -> dict:
     out = {}
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:  # each job is its own hriml-train process
         for wave in (first, [j for j in jobs if j[2] != "synthetic"]):
-            futures = {j: pool.submit(train, j[0], j[3], args.steps, args.cmu, args.out, j[2], j[1]) for j in dict.fromkeys(wave)}
+            futures = {j: pool.submit(train, j[0], j[3], args.steps, args.cmu, args.out, j[2], j[1], args.evaluate_only)
+                       for j in dict.fromkeys(wave)}
             out.update({j: f.result() for j, f in futures.items()})
     return out
 
@@ -225,6 +234,8 @@ def write(df: pd.DataFrame, args) -> None:
           "chosen on the validation trials).", ""]
     for data, g in df.groupby("data", sort=False):
         agg = g.groupby("method", sort=False)[cols].agg(lambda v: _pm(np.asarray(v, float)))
+        seeds = g[g["seed"] >= 0].groupby("method")["seed"].nunique()
+        agg.insert(0, "seeds", [str(seeds.get(m, "-")) for m in agg.index])
         zv = g[g["method"] == "zero_velocity"][cols].iloc[0]
         gain = g.groupby("method", sort=False)[cols].mean().apply(lambda r: 100 * (1 - r / zv), axis=1)
         md += [f"## {data} ({int(g['windows'].iloc[0])} windows)", "", agg.reset_index().to_markdown(index=False), "",
