@@ -1,8 +1,7 @@
 # @package _global_
 # The recipe for real motion capture (issue 14): siMLPe on CMU, chosen on the CMU validation trials by
 # experiments/real_motion/ablation.py (ablation.md) and reported on a held-out subject and the mocap test files
-# by experiments/real_motion/run.py (results.md: rows "simlpe poseroot_mirror_phases_b64_lr1e2"). About 2 min on
-# 2 cores.
+# by experiments/real_motion/run.py (results.md: rows "simlpe poseroot_mirror_phases_b64_lr1e2"). 88 s on 2 cores.
 #   hriml-train experiment=real_motion data.root=../shared/data/cmu          # your CMU folder: data.root=...
 #   hriml-train experiment=real_motion data.root=... init_from=<a synthetic run's best.ckpt>   # synthetic -> real
 defaults:
