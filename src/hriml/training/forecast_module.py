@@ -26,11 +26,11 @@ class ForecastModule(L.LightningModule):
     The loss is the MSE between predicted and true future poses in the scaled body frame (seed: MSE;
     ``loss="mpjpe"`` trains on the metric instead; ``loss="pose_root"`` on the pose-relative MPJPE plus the
     reference joint's (neck's) own error, two terms of equal weight, so the pose is not drowned by the body's
-    translation, which dominates the world error on real motion). ``velocity_weight`` adds siMLPe's velocity term: that weight times the same
-    error of the frame-to-frame differences of the prediction (Guo et al. 2023, Eq. 3).
-    ``mirror`` (training only) mirrors half of each batch left-right in the body frame (x -> -x, left and right
-    joints swapped), which doubles the motion a small real data set shows. A mixture-output network (``output: gmm``, for beam search)
-    adds ``nll_weight`` times the mixture NLL. Adam at the seed's lr, decayed by a cosine schedule over
+    translation, which dominates the world error on real motion). ``velocity_weight`` adds siMLPe's velocity
+    term: that weight times the same error of the frame-to-frame differences of the prediction (Guo et al. 2023,
+    Eq. 3). ``mirror`` (training only) mirrors half of each batch left-right in the body frame (x -> -x, left and
+    right joints swapped), which doubles the motion a small real data set shows. A mixture-output network
+    (``output: gmm``, for beam search) adds ``nll_weight`` times the mixture NLL. Adam at the seed's lr, decayed by a cosine schedule over
     ``max_steps`` unless ``scheduler="none"``.
     Validation logs MPJPE in mm at the seed's horizons (``val/mpjpe_mm_1000`` selects the best checkpoint).
 
