@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_module
+from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 import hriml
@@ -19,6 +20,7 @@ from hriml.models.simlpe import SiMLPe, count_parameters, dct_matrix
 from hriml.runtime.export import export_onnx, parity_poses
 from hriml.runtime.predictor import OnnxPredictor, TorchPredictor, load_predictor
 from hriml.training.checkpoint import load_forecast_module
+from hriml.training.fitted_baselines import fit_ridge
 from hriml.training.forecast_module import ForecastModule
 
 CONF = Path(hriml.__file__).parent / "conf" / "model" / "simlpe.yaml"
@@ -224,3 +226,54 @@ def test_export_of_a_padded_window_longer_future_than_past(tmp_path):
     assert set(report.parity) == {(b, t) for b in (1, 4) for t in (6, 13)} and report.max_error <= 1e-4
     y = load_predictor(report.path).predict(parity_poses("INHARD17", FPS, 2, 9, seed=2))
     assert y.shape == (2, 15, 17, 3) and np.isfinite(y).all()
+
+
+# --- a residual on a linear forecast (model.net.linear_history) ---------------------------------------------
+
+def test_with_a_linear_part_the_output_is_that_forecast_plus_the_mlp():
+    net = _perturbed(SiMLPe(F, T_OUT, T_IN, n_blocks=2, linear_history=5), sd=0.05)
+    x = torch.randn(3, T_IN + 4, F)
+    plain = SiMLPe(F, T_OUT, T_IN, n_blocks=2)
+    plain.load_state_dict({k: v for k, v in net.state_dict().items() if not k.startswith("linear.")})
+    with torch.no_grad():  # the same MLP on the last pose: the difference is the linear part's own delta
+        got, mlp_on_last = net(x), plain(x)
+        delta = net.linear(x[:, -T_IN:]) - x[:, -1:]
+    torch.testing.assert_close(got, mlp_on_last + delta, atol=1e-5, rtol=0)
+    fresh = SiMLPe(F, T_OUT, T_IN, n_blocks=2, linear_history=5)  # untrained: zero-velocity still
+    assert torch.equal(fresh(x), x[:, -1:].expand(-1, T_OUT, -1))
+    for bad in (1, T_IN + 1, 2.5):
+        with pytest.raises(ValueError, match="linear_history"):
+            SiMLPe(F, T_OUT, T_IN, linear_history=bad)
+
+
+def test_export_of_a_model_with_a_linear_part(tmp_path):
+    module = _perturbed(_module(n_blocks=2, linear_history=6), sd=0.05)
+    ckpt = tmp_path / "run" / "checkpoints" / "best.ckpt"
+    ckpt.parent.mkdir(parents=True)
+    torch.save({"state_dict": module.state_dict(), "hyper_parameters": dict(module.hparams)}, ckpt)
+    report = export_onnx(ckpt, log_to_mlflow=False, batch_sizes=(1, 4))
+    assert report.max_error <= 1e-4
+    long = parity_poses("INHARD17", FPS, 2, T_IN + 3, seed=4)
+    with torch.no_grad():
+        ref = module.eval().forecaster(torch.from_numpy(long)).numpy()
+    np.testing.assert_allclose(load_predictor(report.path).predict(long), ref, atol=1e-4)
+
+
+def test_hriml_train_starts_the_linear_part_at_the_training_splits_ridge():
+    with initialize_config_module("hriml.conf", version_base="1.3"):
+        cfg = compose("train", overrides=["model=simlpe", "experiment=smoke", "model.net.linear_history=10",
+                                          "model.ridge_alpha=1e-3"])
+    dm = instantiate(cfg.data, _convert_="all")
+    dm.setup("fit")
+    module = train_app.build_module(cfg, dm)
+    assert float(module.forecaster.scale[0]) != pytest.approx(1.0)  # fitted in the scaled frame all the same
+    train_app._fit_linear_part(cfg, dm, module)
+    ridge = fit_ridge(dm.dataset("train"), dm.layout, n_frames=10, alpha=1e-3, seed=int(cfg.seed))
+    past = torch.stack([dm.dataset("val")[i][0] for i in range(0, len(dm.dataset("val")), 7)])
+    with torch.no_grad():  # zero-initialised MLP output: the model is the ridge forecaster, whatever the scale
+        torch.testing.assert_close(module.forecaster(past), ridge(past), atol=2e-4, rtol=0)
+        assert not torch.allclose(module.forecaster(past), past[:, -1:].expand(-1, dm.t_out, -1, -1), atol=1e-3)
+    cfg.model.ridge_alpha = None  # null: the linear part stays at zero
+    fresh = train_app.build_module(cfg, dm)
+    train_app._fit_linear_part(cfg, dm, fresh)
+    assert not fresh.forecaster.net.linear.linear.weight.any()

@@ -75,6 +75,13 @@ RECIPES = {
     "poseroot_mirror_phases_b64_lr1e2": ["model.loss=pose_root", "augment.mirror=true", "data.train_phases=8",
                                          "data.batch_size=64", "optim.lr=0.01"],
     "wide_b64": ["model.net.hidden_dim=128", "data.batch_size=64"],
+    # siMLPe as a correction of the ridge forecast (model.net.linear_history: ridge-fitted before training)
+    "ridgeres_poseroot_mirror_phases_b64_lr1e2": ["model.net.linear_history=10", "model.loss=pose_root",
+                                                  "augment.mirror=true", "data.train_phases=8",
+                                                  "data.batch_size=64", "optim.lr=0.01"],
+    "ridgeres_poseroot_mirror_phases_b64_lr1e3": ["model.net.linear_history=10", "model.loss=pose_root",
+                                                  "augment.mirror=true", "data.train_phases=8",
+                                                  "data.batch_size=64", "optim.lr=0.001"],
 }
 
 

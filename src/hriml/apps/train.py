@@ -73,6 +73,21 @@ def build_module(cfg: DictConfig, dm):
     )
 
 
+def _fit_linear_part(cfg: DictConfig, dm, module) -> None:
+    """A network with a linear forecast inside (siMLPe's ``linear_history``) starts from that forecast's ridge
+    regression on the training split (``model.ridge_alpha``; null leaves it at zero, the last pose)."""
+    linear = getattr(module.forecaster.net, "linear", None)
+    alpha = cfg.model.get("ridge_alpha")
+    if linear is None or alpha is None:
+        return
+    from hriml.training.fitted_baselines import fit_last_frames
+
+    t0 = time.perf_counter()
+    fit_last_frames(module.forecaster, linear, dm.dataset("train"), float(alpha), seed=int(cfg.seed))
+    log.info("linear part: ridge regression (alpha %g) on the training split in %.1fs", float(alpha),
+             time.perf_counter() - t0)
+
+
 def lightning_trainer(cfg: DictConfig, run_dir: Path):
     """``(trainer, mlflow_logger or None, callbacks)`` of ``cfg.trainer`` / ``cfg.callbacks`` / ``cfg.logger``,
     checkpoints into ``<run_dir>/checkpoints`` (shared by every Lightning task)."""
@@ -154,6 +169,8 @@ def train_forecast(cfg: DictConfig) -> dict:
                              "run's weights (init_from), not both")
         init_from_checkpoint(module, cfg.init_from)
         log.info("weights from %s (fine-tuning)", cfg.init_from)
+    elif not resume:
+        _fit_linear_part(cfg, dm, module)
     log.info("data: %d train / %d val windows (%d+%d frames at %g FPS, layout %s) in %.1fs",
              len(dm.dataset("train")), len(dm.dataset("val")), dm.t_in, dm.t_out, dm.fps, dm.layout,
              time.perf_counter() - t0)

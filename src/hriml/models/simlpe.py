@@ -15,6 +15,9 @@ w_0 = sqrt(1/N), w_k = sqrt(2/N):
     h   = h_0 + h_L                         the outer residual around the blocks
     y   = D^T (W_out h^T)                   linear along the feature axis (H -> F), IDCT (D^-1 = D^T)
     out = x_T + y[:, :t_out]                residual on the last observed pose, first t_out frames
+    out = L(x) + y[:, :t_out]               with linear_history = n > 0: residual on a linear forecast instead,
+                                            L(x) = x_T + W [x_{T-n+1} - x_T, ..., x_{T-1} - x_T] + b
+                                            (a LastFramesLinear; ridge-fitted before training, see below)
 
 ``norm_axis`` picks the layer norm's axis: ``spatial`` (over the F features of each DCT coefficient, the
 paper's best) or ``temporal`` (over the N coefficients of each feature).
@@ -33,6 +36,12 @@ position + velocity loss; hriml's config (``conf/model/simlpe.yaml``) uses 16 bl
 ForecastModule's losses (``mpjpe``, the official position term). Padding for t_out > t_in follows the
 official code's "predict the input length and keep the first t_out" by growing the window with the last pose.
 
+``linear_history`` (hriml's addition, not the paper's): on a few minutes of real motion, a ridge regression from
+the last frames is as good as siMLPe (``experiments/real_motion``). With ``linear_history = n`` the MLP learns a
+correction to that linear forecast: ``hriml-train`` solves the linear part's ridge normal equations on the
+training split before the first step (``model.ridge_alpha``; :func:`hriml.training.fitted_baselines.fit_last_frames`),
+and the zero-initialised MLP output makes the untrained model exactly that ridge forecaster.
+
 Export: no data-dependent control flow; the DCT is a buffer, so the TorchScript exporter writes one graph.
 A longer input uses its last ``t_in`` frames (a ``Slice``), so the exported graph keeps a dynamic time axis.
 """
@@ -43,6 +52,8 @@ import math
 
 import torch
 from torch import Tensor, nn
+
+from hriml.models.linear_baselines import LastFramesLinear
 
 __all__ = ["SiMLPe", "dct_matrix"]
 
@@ -99,23 +110,31 @@ class SiMLPe(nn.Module):
     ``t_in`` is the data's window length (ForecastModule passes it, like ``n_features`` and ``t_out``);
     ``n_blocks`` MLP blocks, layer norm along ``norm_axis`` (``spatial`` | ``temporal``); ``hidden_dim`` channels
     inside the blocks (``None``: the feature dimension F, as in the paper, where F = 66 for 22 joints; a wider
-    H gives a few-joint layout such as UPPER8, F = 24, the paper's capacity).
+    H gives a few-joint layout such as UPPER8, F = 24, the paper's capacity); ``linear_history`` > 0: the
+    output is a residual on a linear forecast from that many last frames (``self.linear``) instead of on the
+    last pose.
     """
 
     output = "point"  # no likelihood: no beam search
 
     def __init__(self, n_features: int, t_out: int, t_in: int, n_blocks: int = 16, norm_axis: str = "spatial",
-                 hidden_dim: int | None = None):
+                 hidden_dim: int | None = None, linear_history: int = 0):
         super().__init__()
         hidden_dim = n_features if hidden_dim is None else hidden_dim
         for name, value, low in [("n_features", n_features, 1), ("t_out", t_out, 1), ("t_in", t_in, 1),
-                                 ("n_blocks", n_blocks, 0), ("hidden_dim", hidden_dim, 1)]:
+                                 ("n_blocks", n_blocks, 0), ("hidden_dim", hidden_dim, 1),
+                                 ("linear_history", linear_history, 0)]:
             if isinstance(value, bool) or int(value) != value or value < low:
                 raise ValueError(f"SiMLPe: {name} must be an integer >= {low}, got {value!r}")
         if norm_axis not in ("spatial", "temporal"):
             raise ValueError(f"SiMLPe: norm_axis must be 'spatial' or 'temporal', got {norm_axis!r}")
         self.n_features, self.t_out, self.t_in = int(n_features), int(t_out), int(t_in)
+        if linear_history and not 2 <= linear_history <= t_in:
+            raise ValueError(f"SiMLPe: linear_history must be 0 (off) or 2..t_in = {t_in} frames, got {linear_history!r}")
         self.n_blocks, self.norm_axis, self.hidden_dim = int(n_blocks), norm_axis, int(hidden_dim)
+        self.linear_history = int(linear_history)
+        # the linear forecast the MLP corrects (zero-initialised: the last pose, until it is ridge-fitted)
+        self.linear = LastFramesLinear(self.n_features, self.t_out, self.linear_history) if linear_history else None
         H = self.hidden_dim
         self.n_frames = N = max(self.t_in, self.t_out)  # the window the DCT covers (padded if t_out > t_in)
         self.register_buffer("dct", dct_matrix(N), persistent=False)  # fixed: rebuilt from N, not saved
@@ -137,7 +156,8 @@ class SiMLPe(nn.Module):
         """past (B, T >= t_in, F) -> future (B, t_out, F)."""
         self._check_past(past)
         x = past[:, -self.t_in:]  # the last t_in frames, as the DCT is sized for them
-        last = x[:, -1:]  # x_T (B, 1, F)
+        base = x[:, -1:] if self.linear is None else self.linear(x)  # x_T (B, 1, F) or L(x) (B, t_out, F)
+        last = x[:, -1:]
         if self.n_frames > self.t_in:  # pad with the last pose to N frames
             x = torch.cat([x, last.repeat(1, self.n_frames - self.t_in, 1)], dim=1)
         z = self.fc_in(torch.matmul(self.dct, x))  # DCT along time, then W_in along features  (B, N, F)
@@ -145,4 +165,4 @@ class SiMLPe(nn.Module):
         h = h + self.blocks(h)  # blocks, with the outer residual
         y = self.fc_out(h.transpose(1, 2))  # arr1, then W_out  (B, N, F)
         y = torch.matmul(self.dct.t(), y)  # IDCT (D^-1 = D^T)
-        return last + y[:, :self.t_out]  # residual on the last observed pose
+        return base + y[:, :self.t_out]  # residual on the last observed pose (or the linear forecast)
