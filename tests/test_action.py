@@ -8,9 +8,10 @@ import torch
 
 from hriml.data.actions import ACTIONS, make_action_dataset, normalise_2d
 from hriml.models.action import UNKNOWN, ActionClassifier
+from hriml.perception.operators import identify_operators, load_action_classifier
 from hriml.sensing.frames import RigidTransform
 from hriml.skeleton import PANOPTIC15
-from hriml.training.action_module import identify_operators, load_action_classifier, train_action
+from hriml.training.action_module import train_action
 
 J = PANOPTIC15.index
 
@@ -129,8 +130,8 @@ def test_bad_shapes_raise_naming_them():
 
 
 def test_identify_operators_rules():
-    T, St, O = "T-Pose", "Stand", "Operate"
-    frames = [{1: St, 2: O}, {1: St, 2: T, 3: T}, {1: T, 3: St}, {4: T}]
+    T, St, Op = "T-Pose", "Stand", "Operate"
+    frames = [{1: St, 2: Op}, {1: St, 2: T, 3: T}, {1: T, 3: St}, {4: T}]
     assert identify_operators(frames, 1) == {2}  # the first T-poser; later T-poses ignored
     assert identify_operators(frames, 2) == {2, 3}  # two T-posers in one frame fill both places
     assert identify_operators(frames, 3) == {1, 2, 3}
@@ -155,7 +156,8 @@ def test_train_action_task_writes_the_run_and_logs_to_mlflow(tmp_path, monkeypat
     from hydra import compose, initialize_config_module
     from mlflow.tracking import MlflowClient
 
-    from hriml.training.action_module import train_action_task
+    from hriml.training.runner import run_task
+    from hriml.training.tasks import ActionTask
 
     store = f"sqlite:///{tmp_path / 'mlflow.db'}"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
@@ -165,7 +167,7 @@ def test_train_action_task_writes_the_run_and_logs_to_mlflow(tmp_path, monkeypat
                                           "action.batch_size=64", "action.log_every=1", "seed=2"])
     assert cfg.action.lr == 0.003 and cfg.logger.experiment_name == "hriml-action" and cfg.logger.enabled
     run = tmp_path / "run"
-    m = train_action_task(cfg, run)
+    m = run_task(ActionTask(), cfg, run)
     for f in ("action_classifier.pt", "confusion.csv", "confusion.md", "metrics.json"):
         assert (run / f).is_file(), f
     saved = json.loads((run / "metrics.json").read_text())
@@ -187,13 +189,14 @@ def test_train_action_task_without_mlflow_and_bad_keys(tmp_path):
     from hydra import compose, initialize_config_module
     from omegaconf import open_dict
 
-    from hriml.training.action_module import train_action_task
+    from hriml.training.runner import run_task
+    from hriml.training.tasks import ActionTask
 
     with initialize_config_module("hriml.conf", version_base="1.3"):
         cfg = compose("train", overrides=["task=action", "action.n_per_class=40", "action.epochs=1", "logger=none"])
-    m = train_action_task(cfg, tmp_path)
+    m = run_task(ActionTask(), cfg, tmp_path)
     assert "mlflow_run_id" not in m and (tmp_path / "action_classifier.pt").is_file()
     with open_dict(cfg):
         cfg.action.epochz = 3
     with pytest.raises(ValueError, match=r"action: unknown keys \['epochz'\]"):
-        train_action_task(cfg, tmp_path)
+        run_task(ActionTask(), cfg, tmp_path)

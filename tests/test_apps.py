@@ -194,7 +194,8 @@ def test_table1_and_notebook_on_a_tiny_run(smoke_run, env, tmp_path):
     os.environ["HRIML_TABLE1_DIR"] = str(out)
     os.environ["MLFLOW_TRACKING_URI"] = env["MLFLOW_TRACKING_URI"]
     try:
-        NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+        client = NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
+        client.execute()
     finally:
         os.environ.pop("HRIML_TABLE1_DIR")
         os.environ.pop("MLFLOW_TRACKING_URI")

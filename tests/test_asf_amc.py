@@ -21,8 +21,8 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import torch
 import pytest
+import torch
 from omegaconf import OmegaConf
 from scipy.spatial.transform import Rotation
 
@@ -509,8 +509,9 @@ def test_the_real_motion_preset_is_the_reported_recipe_and_trains(cmu_folder, tm
     for trial, repeats in (("01", 4), ("02", 2), ("03", 2)):  # 8 s of training, 4 s each for val and test
         _long_amc(cmu_folder / "asfamc" / "03" / f"03_{trial}.amc", repeats)
     over = ["experiment=real_motion", f"data.root={cmu_folder}", "data.include_bvh=false", "data.val_trials=[03_02]",
-            "data.test_trials=[03_03]", "data.test_subjects=null", "trainer.max_steps=6", "trainer.val_check_interval=3",
-            "logger=none", "evaluate.figures=false", "callbacks.progress_bar.refresh_rate=0", f"+run_dir={tmp_path / 'run'}"]
+            "data.test_trials=[03_03]", "data.test_subjects=null", "trainer.max_steps=6",
+            "trainer.val_check_interval=3", "logger=none", "evaluate.figures=false",
+            "callbacks.progress_bar.refresh_rate=0", f"+run_dir={tmp_path / 'run'}"]
     with initialize_config_module("hriml.conf", version_base="1.3"):
         cfg = compose("train", overrides=over)
         recipe = run.RECIPES["poseroot_mirror_phases_b64_lr1e2"]  # its optim.lr replaces run.LR's default

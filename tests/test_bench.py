@@ -1,10 +1,16 @@
 """hriml-bench forecast end to end on two rows and one horizon (few calls: this checks the tables, not speed)."""
 
 import json
+import subprocess
+import sys
 
 import pandas as pd
+import pytest
 
-from hriml.apps.bench import main
+from hriml.apps.bench import SUBCOMMANDS, main
+
+WHAT = ["forecast", "replay", "mpc", "pose3d", "humanoid", "multihuman", "tracker", "people-tracking", "qtc",
+        "pose3d-reevaluate", "synthetic-stats"]
 
 
 def test_bench_writes_side_by_side_tables(tmp_path, capsys):
@@ -28,3 +34,36 @@ def test_bench_writes_side_by_side_tables(tmp_path, capsys):
 def test_bench_refuses_a_missing_sweep(tmp_path, capsys):
     assert main(["forecast", "--sweep", str(tmp_path / "nope")]) == 2
     assert "is not a folder" in capsys.readouterr().err
+
+
+def test_help_lists_every_subcommand_on_one_line(capsys):
+    assert list(SUBCOMMANDS) == WHAT
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    lines = capsys.readouterr().out.splitlines()
+    for what, (_, summary) in SUBCOMMANDS.items():
+        assert [ln for ln in lines if ln.split()[:1] == [what]] == [f"  {what:<19}{summary}"]
+
+
+@pytest.mark.parametrize("args", [[], ["bogus"], ["--rows"]])
+def test_an_unknown_or_missing_subcommand_is_refused(args, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(args)
+    assert e.value.code == 2 and "<what>" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("what", WHAT)
+def test_each_subcommand_has_its_own_help(what, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([what, "--help"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: hriml-bench {what} ")
+
+
+def test_the_top_level_help_imports_no_bench():
+    code = ("import sys\nfrom hriml.apps.bench import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.startswith('hriml.bench.') or m in ('torch', 'pandas')))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.splitlines()[-1] == "[]"

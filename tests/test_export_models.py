@@ -20,8 +20,9 @@ import hriml.runtime.export_action as export_action_mod
 from hriml.apps.export import checkpoint_kind, export
 from hriml.data.actions import make_action_dataset
 from hriml.models.action import features_2d
+from hriml.perception.operators import load_action_classifier
 from hriml.runtime.export import ParityError
-from hriml.training.action_module import load_action_classifier, train_action
+from hriml.training.action_module import train_action
 from hriml.training.pose3d_module import MODEL_KIND as POSE3D_KIND
 from hriml.training.pose3d_module import Pose3DModule, load_pose3d_net
 

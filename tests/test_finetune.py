@@ -9,6 +9,7 @@ from hydra.utils import instantiate
 
 import hriml.apps.train as train_app
 from hriml.training.checkpoint import init_from_checkpoint, load_forecast_module
+from hriml.training.tasks import build_forecast_module
 
 TINY = ["experiment=smoke", "logger=none", "evaluate.figures=false", "callbacks.progress_bar.refresh_rate=0",
         "data.synthetic.n_subjects=3", "data.synthetic.duration_s=12.0", "data.synthetic.val_subjects=[S02]",
@@ -30,7 +31,7 @@ def pretrained(tmp_path_factory):
 def _module(cfg):
     dm = instantiate(cfg.data, _convert_="all")
     dm.setup("fit")
-    return train_app.build_module(cfg, dm)
+    return build_forecast_module(cfg, dm)
 
 
 def test_init_from_takes_the_weights_and_the_scale(pretrained):
@@ -41,7 +42,8 @@ def test_init_from_takes_the_weights_and_the_scale(pretrained):
 
 
 def test_init_from_another_model_names_what_differs(pretrained):
-    with pytest.raises(ValueError, match=r"init_from=.*best.ckpt: the checkpoint is another model \(net\.attention.*net\.hidden_size: this run 360, checkpoint 40"):
+    with pytest.raises(ValueError, match=r"init_from=.*best.ckpt: the checkpoint is another model "
+                                         r"\(net\.attention.*net\.hidden_size: this run 360, checkpoint 40"):
         init_from_checkpoint(_module(_cfg("model=seq2seq_base")), pretrained)
     with pytest.raises(ValueError, match=r"layout: this run 'UPPER8', checkpoint 'INHARD17'"):
         init_from_checkpoint(_module(_cfg("data.layout=UPPER8")), pretrained)

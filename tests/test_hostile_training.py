@@ -21,6 +21,7 @@ from lightning.pytorch.utilities.exceptions import SIGTERMException
 
 import hriml.apps.train as train_app
 from hriml.checks import NonFiniteError
+from hriml.training import runner
 from hriml.training.checkpoint import load_checkpoint, load_forecast_module
 from hriml.training.metrics import accuracy_per_step, mpjpe_per_step
 
@@ -47,14 +48,14 @@ class _KillAt(L.Callback):
 
 
 def _train(monkeypatch, cfg, *extra_callbacks):
-    real = train_app.lightning_trainer
+    real = runner.lightning_trainer
 
     def with_extra(c, run_dir):
         trainer, mlf, callbacks = real(c, run_dir)
         trainer.callbacks.extend(extra_callbacks)
         return trainer, mlf, callbacks
 
-    monkeypatch.setattr(train_app, "lightning_trainer", with_extra)
+    monkeypatch.setattr(runner, "lightning_trainer", with_extra)
     return train_app.train(cfg)
 
 
@@ -194,8 +195,9 @@ def test_sigterm_saves_last_and_the_run_resumes(tmp_path):
     run = tmp_path / "run"
     args = [*TINY, "trainer.max_steps=100000", "trainer.val_check_interval=100000", f"hydra.run.dir={run}"]
     last = run / "checkpoints" / "last.ckpt"
-    proc = subprocess.Popen([sys.executable, "-m", "hriml.apps.train", *args, "callbacks.last_checkpoint.every_n_steps=50"],
-                            cwd=tmp_path, env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "hriml.apps.train", *args,
+                             "callbacks.last_checkpoint.every_n_steps=50"], cwd=tmp_path, env=_env(tmp_path),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 240
         while not last.exists() and time.monotonic() < deadline and proc.poll() is None:

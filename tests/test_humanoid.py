@@ -47,7 +47,8 @@ def test_convert_to_upper8_with_derived_joints():
     assert y.shape == (5, 8, 3) and y.dtype == np.float32
     np.testing.assert_allclose(y[:, UPPER8.index("neck")], (x[:, ix("left_shoulder")] + x[:, ix("right_shoulder")]) / 2,
                                rtol=1e-6)
-    np.testing.assert_allclose(y[:, UPPER8.index("head")], (x[:, ix("left_ear")] + x[:, ix("right_ear")]) / 2, rtol=1e-6)
+    ears = (x[:, ix("left_ear")] + x[:, ix("right_ear")]) / 2
+    np.testing.assert_allclose(y[:, UPPER8.index("head")], ears, rtol=1e-6)
     np.testing.assert_array_equal(y[:, UPPER8.index("r_elbow")], x[:, ix("right_elbow")])
     x[2, ix("left_ear")] = np.nan  # a derived joint is NaN where a source is
     y = convert_layout(x, "MEDIAPIPE33", "UPPER8")
@@ -59,7 +60,8 @@ def test_convert_to_upper8_with_derived_joints():
         np.testing.assert_array_equal(yk[:, UPPER8.index(j)], k[:, KINECT25.index(src)])
     # existing behaviour unchanged
     h = rng.normal(size=(2, 17, 3))
-    np.testing.assert_array_equal(convert_layout(h, "INHARD17", "UPPER8"), h[:, [INHARD17.index(j) for j in UPPER8.joints]])
+    expected = h[:, [INHARD17.index(j) for j in UPPER8.joints]]
+    np.testing.assert_array_equal(convert_layout(h, "INHARD17", "UPPER8"), expected)
     with pytest.raises(ValueError, match="lacks joints"):
         convert_layout(yk, "UPPER8", "INHARD17")
     with pytest.raises(ValueError, match="lacks joints"):
@@ -330,7 +332,7 @@ def test_ik_joint_angles_reproduce_in_plane_angles_with_proportional_robot():
 
 
 def test_table2_script_smoke(tmp_path):
-    from hriml.robot import humanoid_table2
+    from hriml.bench import humanoid_table2
 
     humanoid_table2.main(["--out", str(tmp_path), "--subjects", "1", "--duration", "4"])
     import pandas as pd

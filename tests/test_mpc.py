@@ -301,7 +301,7 @@ def test_bad_config_and_warm_start():
 
 # ------------------------------------------------------------------------------------------ benchmark plumbing
 def test_bench_writes_tables(tmp_path):
-    from hriml.robot.mpc_bench import bangbang_time, bench_mpc, write_mpc_bench
+    from hriml.bench.mpc import bangbang_time, bench_mpc, write_mpc_bench
 
     np.testing.assert_allclose(bangbang_time([0.3, 2.0]), bangbang([0.3, 2.0]))
     import osqp  # noqa: F401  (the [test] extra installs it)

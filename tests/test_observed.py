@@ -17,6 +17,7 @@ Expectations, independent of the code under test:
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,7 @@ from hriml.data.datamodule import ForecastDataModule, load_sources
 from hriml.data.observed import DEFAULT_RIG, observe_sequence, observe_splits
 from hriml.data.sequence import MotionSequence
 from hriml.data.windows import WindowDataset
+from hriml.data.worker import person_in_front
 from hriml.sensing import DepthNoise, DetectorModel, RigidTransform, ThermalDepthRig
 from hriml.skeleton import UPPER8
 
@@ -40,6 +42,7 @@ RADIUS = {"neck": 0.06, "head": 0.10, "r_shoulder": 0.06, "r_elbow": 0.045, "r_w
           "l_shoulder": 0.06, "l_elbow": 0.045, "l_wrist": 0.035}  # fmt: skip
 YAW, ORIGIN = 2.3, np.array([2.0, -1.0, 0.0])  # where the figure stands in its own world frame
 SMALL = dict(n_subjects=3, sequences_per_subject=1, duration_s=8.0, val_subjects=["S02"], test_subjects=["S03"])
+Rig = partial(ThermalDepthRig, calibration_motion=person_in_front)  # the calibration person of the seed's rig
 
 
 def _rz(a: float) -> np.ndarray:
@@ -67,7 +70,7 @@ def _figure(T=150, fps=15.0, wrist_z=0.92) -> tuple[MotionSequence, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def exact_rig():
-    rig = ThermalDepthRig(thermal_from_depth=RigidTransform.identity("depth", "thermal"), detector=EXACT_DETECTOR,
+    rig = Rig(thermal_from_depth=RigidTransform.identity("depth", "thermal"), detector=EXACT_DETECTOR,
                           depth_noise=EXACT_DEPTH, seed=1)  # fmt: skip
     rig.calibrate()
     return rig
@@ -75,7 +78,7 @@ def exact_rig():
 
 @pytest.fixture(scope="module")
 def default_rig():
-    rig = ThermalDepthRig(seed=2)
+    rig = Rig(seed=2)
     rig.calibrate()
     return rig
 

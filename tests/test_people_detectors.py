@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
+import hriml
 from hriml.data.pedestrians import SITTING, STANDING, make_office_scene
+from hriml.perception.people_tracker import load_tracker_config
 from hriml.sensing.people_detectors import (
     Detections,
     LegDetector,
@@ -35,7 +40,12 @@ def _clean(spec_fn, **kw):
 
 
 def test_names_match_tracker_config():
-    assert [d.name for d in default_detectors()] == ["leg_detector", "upper_body_detector"]
+    cfg = OmegaConf.load(Path(hriml.__file__).parent / "conf" / "people_tracker" / "default.yaml")
+    configured = set(cfg.bayes_people_tracker.detectors)
+    names = [d.name for d in default_detectors()]
+    assert len(names) == len(set(names)) == 2 and set(names) == configured  # every detector has its tracker entry
+    tracker = load_tracker_config(OmegaConf.to_container(cfg, resolve=True))
+    assert set(tracker.detectors) == configured
 
 
 @pytest.mark.parametrize("spec_fn, rate", [(LegDetector, 12.5), (UpperBodyDetector, 25.0 * 0.9)])

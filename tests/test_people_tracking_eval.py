@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from hriml.bench import people_tracking as B
 from hriml.perception import people_tracking_eval as E
 
 SEED_CONFIG = {  # seed 003 §II-E's YAML with the two detectors of §II-A
@@ -96,7 +97,7 @@ def test_packaged_config_has_the_detectors():
 
 
 def test_end_to_end_tiny(tmp_path, capsys):
-    E.main(["--seeds", "0", "--duration", "12", "--people", "3", "--out", str(tmp_path)])
+    B.main(["--seeds", "0", "--duration", "12", "--people", "3", "--out", str(tmp_path)])
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("seed 0 ")]
     assert len(lines) == len(E.DETECTOR_SETS)  # one progress line per run
     tab = pd.read_csv(tmp_path / "table.csv")
@@ -132,4 +133,4 @@ def test_bad_input():
     with pytest.raises(ValueError, match="n_people"):
         E.run_all([0], 5.0, 0, base_config=SEED_CONFIG)
     with pytest.raises(SystemExit):
-        E.main(["--duration", "0"])
+        B.main(["--duration", "0"])

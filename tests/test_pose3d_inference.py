@@ -125,7 +125,7 @@ def test_hriml_bench_pose3d_writes_its_table(tmp_path):
 def test_bench_times_the_association_on_a_given_models_maps(tmp_path):
     import torch
 
-    from hriml.perception.bench import bench_pose3d
+    from hriml.bench.pose3d import bench_pose3d
     from hriml.runtime.export_pose3d import export_pose3d
 
     torch.manual_seed(0)

@@ -14,10 +14,10 @@ import pytest
 import torch
 from hydra import compose, initialize_config_module
 
-from hriml.models.pose3d import Pose3DNet, pose3d_loss
+from hriml.data.pose3d_frames import SceneFrames
+from hriml.models.pose3d import Pose3DNet, limbs_of, pose3d_loss
 from hriml.training.pose3d_module import (
     Pose3DModule,
-    SceneFrames,
     _records_from_maps,
     load_pose3d_net,
     match_people,
@@ -29,7 +29,7 @@ from hriml.training.pose3d_module import (
 TINY = ["task=pose3d", "trainer.max_steps=6", "trainer.val_check_interval=3", "pose3d.data.train_scenes=4",
         "pose3d.data.val_scenes=1", "pose3d.data.test_scenes=2", "pose3d.data.frames_per_scene=2",
         "pose3d.data.batch_size=2", "pose3d.net.width=0.5", "pose3d.net.head_channels=16", "pose3d.net.stages=1",
-        "pose3d.net.res_blocks=1", "evaluate.figures=false"]
+        "pose3d.net.res_blocks=1"]
 
 
 def _oracle_maps(ds: SceneFrames, idx) -> dict:
@@ -49,6 +49,16 @@ def test_splits_use_disjoint_scene_seeds_and_cycle_people_counts():
     assert target["heatmaps"].shape == (15, 32, 57) and target["locmaps"].shape == (45, 32, 57)
     # the depth channel is metres along the optical axis, the thermal one an intensity
     assert 1.5 < float(image[0].min()) and float(image[0].max()) < 9.0 and float(image[1].max()) < 1.3
+
+
+def test_the_data_targets_are_on_the_networks_map_grid_and_limbs():
+    """hriml.data may not import the network: its map grid and PAF limbs must stay the network's own."""
+    from hriml.data.pose3d_frames import map_size, pose_limbs
+
+    assert pose_limbs() == limbs_of()
+    assert all(map_size(h, w) == Pose3DNet.map_size(h, w) for h in range(8, 300, 7) for w in range(8, 500, 11))
+    ds = SceneFrames(1, frames_per_scene=1)
+    assert ds.map_hw == Pose3DNet.map_size(*ds.images[0].shape[1:]) and ds.limbs == limbs_of()
 
 
 def test_bad_dataset_arguments_are_named():
@@ -170,11 +180,11 @@ def test_tiny_pose3d_run_resumes_from_last(tiny_run):
 def test_a_finished_run_is_re_evaluated_in_place(tiny_run):
     run, env, work, _ = tiny_run
     (run / "summary.md").unlink()
-    p = subprocess.run([sys.executable, "-m", "hriml.training.pose3d_module", str(run)], cwd=work, env=env,
+    p = subprocess.run([sys.executable, "-m", "hriml.apps.bench", "pose3d-reevaluate", str(run)], cwd=work, env=env,
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     assert (run / "summary.md").is_file() and "depth/mpjpe_mm" in json.loads((run / "metrics.json").read_text())
-    bad = subprocess.run([sys.executable, "-m", "hriml.training.pose3d_module", str(work)], cwd=work, env=env,
+    bad = subprocess.run([sys.executable, "-m", "hriml.apps.bench", "pose3d-reevaluate", str(work)], cwd=work, env=env,
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "no config.yaml" in bad.stderr
 

@@ -25,12 +25,12 @@ def _poses(b=3, t=12):
 
 def test_canonical_frame_is_a_rotation_that_aligns_the_shoulders():
     last = _poses()[:, -1]
-    r, l = INHARD17.index("r_shoulder"), INHARD17.index("l_shoulder")
-    origin, rot = canonical_frame(last, r, l)
+    r_sh, l_sh = INHARD17.index("r_shoulder"), INHARD17.index("l_shoulder")
+    origin, rot = canonical_frame(last, r_sh, l_sh)
     eye = torch.eye(3).expand(3, 3, 3)
     assert torch.allclose(rot @ rot.transpose(1, 2), eye, atol=1e-6)
     assert torch.allclose(torch.linalg.det(rot), torch.ones(3), atol=1e-6)
-    d = torch.einsum("bk,bik->bi", last[:, l] - last[:, r], rot)
+    d = torch.einsum("bk,bik->bi", last[:, l_sh] - last[:, r_sh], rot)
     assert torch.allclose(d[:, 1], torch.zeros(3), atol=1e-6) and (d[:, 0] > 0).all()
     assert torch.allclose(origin, last.mean(1))
 

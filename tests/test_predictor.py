@@ -235,10 +235,16 @@ def test_bad_windows_give_one_clear_error_each(point_model, backend):
 
 
 def test_check_window_uses_the_last_frames_only():
-    x = np.zeros((20, 17, 3), np.float32)
-    x[:5] = np.nan
+    x = np.random.default_rng(0).normal(size=(20, 17, 3)).astype(np.float32)  # every frame its own values
+    x[:5] = np.nan  # older than the window: not looked at
     w, single = check_window(x, "INHARD17", 12)
-    assert single and w.shape == (1, 12, 17, 3) and np.isfinite(w).all()
+    assert single and w.shape == (1, 12, 17, 3)
+    np.testing.assert_array_equal(w[0], x[-12:])  # the last 12 frames, in order
+    batch, single = check_window(np.stack([x, 2 * x]), "INHARD17", 12)
+    assert not single and batch.shape == (2, 12, 17, 3)
+    np.testing.assert_array_equal(batch[1], 2 * x[-12:])
+    with pytest.raises(ValueError):  # the reversed copy has its NaN frames inside the window
+        check_window(x[::-1].copy(), "INHARD17", 12)
 
 
 def test_beam_width_options_are_checked(point_model, beam_model):

@@ -14,23 +14,17 @@ import pandas as pd
 import pytest
 from hydra import compose, initialize_config_module
 
+from hriml.data.passby_scene import corridor_clutter, resample, robot_pose_on, time_grid
 from hriml.data.pedestrians import make_passby
+from hriml.perception.passby_tracking import default_tracker_config, detector_messages, follow_person, make_detectors
 from hriml.perception.people_tracker import PeopleTracker
 from hriml.training.qtc_hmm_task import (
     LABELS,
     QTCSettings,
-    _default_tracker,
-    _detectors,
     clopper_pearson,
-    corridor_clutter,
-    detector_messages,
-    follow_person,
     passby_chain,
-    resample,
-    robot_pose_on,
     run_passby_experiment,
     side_of,
-    time_grid,
     tracked_chain,
 )
 
@@ -93,21 +87,21 @@ def test_the_tracker_follows_the_person_through_the_encounter():
     q = QTCSettings()
     grid = time_grid(pb.t, q.rate_hz)
     robot = resample(pb.t, pb.l, grid)
-    msgs = detector_messages(pb, _detectors(["leg_detector", "upper_body_detector"]), corridor_clutter(0), 1)
+    msgs = detector_messages(pb, make_detectors(["leg_detector", "upper_body_detector"]), corridor_clutter(0), 1)
     person = follow_person(PeopleTracker(_load()), grid, msgs, robot_pose_on(pb, grid))
     truth = resample(pb.t, pb.k, grid)
     near = (np.linalg.norm(truth - robot, axis=1) < 5) & (grid < pb.t_closest)  # in front, within view
     ok = np.isfinite(person[:, 0])
     assert ok[near].mean() > 0.9
     assert np.median(np.linalg.norm(person[near & ok] - truth[near & ok], axis=1)) < 0.2
-    chain, stats = tracked_chain(pb, _load(), _detectors(["leg_detector"]), q, seed=1, clutter=corridor_clutter(0))
+    chain, stats = tracked_chain(pb, _load(), make_detectors(["leg_detector"]), q, seed=1, clutter=corridor_clutter(0))
     assert len(chain) > 2 and 0 < stats["tracked_share"] <= 1
 
 
 def _load():
     from hriml.perception.people_tracker import load_tracker_config
 
-    return load_tracker_config(_default_tracker())
+    return load_tracker_config(default_tracker_config())
 
 
 def test_side_decision_and_interval():

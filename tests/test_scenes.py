@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -159,15 +157,18 @@ def test_image_size_parameter():
     np.testing.assert_allclose((small["joints_2d"] + 0.5), (full["joints_2d"] + 0.5) * [sx, sy], rtol=1e-4, atol=1e-3)
 
 
-def test_render_time_printed():
+def test_render_of_one_and_four_people_at_the_sensor_size():
+    """What the rendering benchmark times (``hriml-bench pose3d``'s ``render_ms``): every frame has the sensor's
+    size, finite depth, and each person's pixels; the time itself is a benchmark figure, not a test."""
     for n in (1, 4):
         scene = make_scene_sequence(n, 1.0, seed=3)
-        render(scene, 0)
-        t0 = time.perf_counter()
-        for f in range(5):
-            render(scene, f)
-        dt = (time.perf_counter() - t0) / 5
-        print(f"render {n} people {W}x{H}: {dt * 1e3:.1f} ms/frame")
+        for f in range(0, scene.n_frames, max(1, scene.n_frames // 5)):
+            r = render(scene, f)
+            assert r["depth"].shape == r["thermal"].shape == r["person_id"].shape == (H, W)
+            assert np.isfinite(r["depth"]).all() and (r["depth"] > 0).all()
+            assert r["joints_3d"].shape == (n, 15, 3)
+            seen = set(np.unique(r["person_id"]).tolist()) - {-1}
+            assert seen <= set(range(n)) and seen == {p for p in range(n) if r["visible"][p].any()}
 
 
 def test_zbuffer_matches_brute_force_ray_casting():

@@ -9,21 +9,24 @@ models (rates, lags, NaN conventions, the noisier depth axis of the seed's §V).
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import pytest
 
+from hriml.data.worker import person_in_front
 from hriml.sensing import (
     DepthNoise,
     DetectorModel,
     RigidTransform,
     ThermalDepthRig,
-    person_in_front,
 )
 from hriml.skeleton import UPPER8
 
 EXACT_DETECTOR = DetectorModel(fps_range=(15.0, 15.0), lag_s=(0.0, 0.0), pixel_noise_px=0.0,
                                joint_miss_prob=0.0, frame_drop_prob=0.0)  # fmt: skip
 EXACT_DEPTH = DepthNoise(sigma0_m=0.0, k_per_m=0.0, hole_prob=0.0)
+Rig = partial(ThermalDepthRig, calibration_motion=person_in_front)  # the calibration person of the seed's rig
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +36,7 @@ def default_motion():
 
 @pytest.fixture(scope="module")
 def default_obs(default_motion):
-    rig = ThermalDepthRig(seed=3)
+    rig = Rig(seed=3)
     return rig, rig.observe(*default_motion)
 
 
@@ -57,7 +60,7 @@ def _figure(T=360, fps=120.0):
 
 
 def test_noise_free_rig_recovers_the_surface_points():
-    rig = ThermalDepthRig(
+    rig = Rig(
         thermal_from_depth=RigidTransform.identity("depth", "thermal"),  # coincident centres: H exactly affine
         detector=EXACT_DETECTOR,
         depth_noise=EXACT_DEPTH,
@@ -109,14 +112,14 @@ def test_capture_intervals_and_lag(default_obs):
     assert lag.min() >= 0.09 - 1e-12 and lag.max() <= 0.13 + 1e-12
     assert (np.diff(obs.arrival_t) >= 0).all()
     # no drops: every interval within [1/15, 1/13]
-    rig2 = ThermalDepthRig(detector=DetectorModel(frame_drop_prob=0.0), seed=4)
+    rig2 = Rig(detector=DetectorModel(frame_drop_prob=0.0), seed=4)
     rig2.H = rig.H
     dt2 = np.diff(rig2.observe(*_figure()[:2]).capture_t)
     assert dt2.min() >= lo - 1e-12 and dt2.max() <= hi + 1e-12
 
 
 def test_missing_joints_are_nan_with_zero_confidence(default_motion):
-    rig = ThermalDepthRig(depth_noise=DepthNoise(hole_prob=0.3), seed=5)
+    rig = Rig(depth_noise=DepthNoise(hole_prob=0.3), seed=5)
     obs = rig.observe(*default_motion)
     assert obs.joints.dtype == np.float32 and obs.confidence.dtype == np.float32
     assert obs.joints.shape == obs.truth.shape == (len(obs), 8, 3)
@@ -132,7 +135,7 @@ def test_missing_joints_are_nan_with_zero_confidence(default_motion):
 
 
 def test_bad_input_is_a_clear_value_error():
-    rig = ThermalDepthRig()
+    rig = Rig()
     t, P, _ = _figure(T=50)
     with pytest.raises(ValueError, match=r"poses_world.*\(T, 8, 3\)"):
         rig.observe(t, np.zeros((50, 17, 3)))
@@ -145,16 +148,16 @@ def test_bad_input_is_a_clear_value_error():
     with pytest.raises(ValueError, match="strictly increasing"):
         rig.observe(t[::-1], P)
     with pytest.raises(ValueError, match="mapping"):
-        ThermalDepthRig(mapping="ransac")
+        Rig(mapping="ransac")
     with pytest.raises(ValueError, match="world_from_thermal"):
-        ThermalDepthRig(world_from_thermal=RigidTransform.identity("camera", "world"))
+        Rig(world_from_thermal=RigidTransform.identity("camera", "world"))
     with pytest.raises(ValueError, match="fps_range"):
         DetectorModel(fps_range=(15.0, 13.0))
 
 
 def test_observe_calibrates_on_first_use_and_is_seeded():
     t, P, _ = _figure(T=240)
-    a, b = ThermalDepthRig(seed=7), ThermalDepthRig(seed=7)
+    a, b = Rig(seed=7), Rig(seed=7)
     assert a.H is None
     oa, ob = a.observe(t, P), b.observe(t, P)
     assert a.H is not None and a.calibration_ is not None
@@ -165,7 +168,7 @@ def test_observe_calibrates_on_first_use_and_is_seeded():
 
 
 def test_default_calibration_fits_both_mappings():
-    rig = ThermalDepthRig(mapping="dlt", seed=2)
+    rig = Rig(mapping="dlt", seed=2)
     rep = rig.calibrate()
     np.testing.assert_array_equal(rig.H, rep.H_dlt)
     assert rep.n == rep.table.loc["dlt", "n"] > 1000
@@ -188,3 +191,11 @@ def test_person_in_front_faces_the_rig():
     assert np.abs(np.median(neck[:, 1]) - 1.6) < 0.3 and np.abs(np.median(neck[:, 0]) - 0.2) < 0.3
     # facing -y: the left shoulder is at larger world x than the right (the person's left = world +x)
     assert (P[:, UPPER8.index("l_shoulder"), 0] > P[:, UPPER8.index("r_shoulder"), 0]).mean() > 0.95
+
+
+def test_calibration_without_poses_or_a_calibration_motion_names_both():
+    rig = ThermalDepthRig(seed=1)
+    with pytest.raises(ValueError, match="no poses_world and no calibration_motion"):
+        rig.calibrate()
+    rep = rig.calibrate(person_in_front(40.0, fps=15.0, seed=2)[1])  # given poses: no motion needed
+    assert rep.n > 0 and rig.H is not None and rig.H.shape == (3, 3)

@@ -160,10 +160,12 @@ def test_danger_zone_exit_starts_inside(baselines):
 
 
 def test_zone_config():
-    assert isinstance(make_zone({"rule": "radius", "radius": {"radius": 0.3}}), RadiusZone)
-    assert isinstance(make_zone({"rule": "radius", "radius": 0.25}), RadiusZone)
-    z = make_zone({"rule": "iso15066", "radius": {"radius": 0.3}, "iso15066": {"T_r": 0.1, "T_s": 0.3}})
-    assert isinstance(z, SpeedSeparationZone)
+    z = make_zone({"rule": "radius", "radius": {"radius": 0.3}})
+    assert isinstance(z, RadiusZone) and z.radius == 0.3 and z.protective_distance(1.0, 1.0) == 0.3
+    z = make_zone({"rule": "radius", "radius": 0.25})
+    assert isinstance(z, RadiusZone) and z.radius == 0.25
+    z = make_zone({"rule": "iso15066", "radius": {"radius": 0.3}, "iso15066": {"T_r": 0.2, "T_s": 0.4, "C": 0.1}})
+    assert isinstance(z, SpeedSeparationZone) and (z.T_r, z.T_s, z.C) == (0.2, 0.4, 0.1)
     with pytest.raises(ValueError, match="zone rule 'circle'"):
         make_zone({"rule": "circle"})
     with pytest.raises(ValueError, match="zone.iso15066"):

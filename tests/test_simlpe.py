@@ -22,6 +22,7 @@ from hriml.runtime.predictor import OnnxPredictor, TorchPredictor, load_predicto
 from hriml.training.checkpoint import load_forecast_module
 from hriml.training.fitted_baselines import fit_ridge
 from hriml.training.forecast_module import ForecastModule
+from hriml.training.tasks import build_forecast_module, fit_linear_part
 
 CONF = Path(hriml.__file__).parent / "conf" / "model" / "simlpe.yaml"
 F, T_IN, T_OUT, FPS = 51, 12, 8, 15.0
@@ -265,15 +266,15 @@ def test_hriml_train_starts_the_linear_part_at_the_training_splits_ridge():
                                           "model.ridge_alpha=1e-3"])
     dm = instantiate(cfg.data, _convert_="all")
     dm.setup("fit")
-    module = train_app.build_module(cfg, dm)
+    module = build_forecast_module(cfg, dm)
     assert float(module.forecaster.scale[0]) != pytest.approx(1.0)  # fitted in the scaled frame all the same
-    train_app._fit_linear_part(cfg, dm, module)
+    fit_linear_part(cfg, dm, module)
     ridge = fit_ridge(dm.dataset("train"), dm.layout, n_frames=10, alpha=1e-3, seed=int(cfg.seed))
     past = torch.stack([dm.dataset("val")[i][0] for i in range(0, len(dm.dataset("val")), 7)])
     with torch.no_grad():  # zero-initialised MLP output: the model is the ridge forecaster, whatever the scale
         torch.testing.assert_close(module.forecaster(past), ridge(past), atol=2e-4, rtol=0)
         assert not torch.allclose(module.forecaster(past), past[:, -1:].expand(-1, dm.t_out, -1, -1), atol=1e-3)
     cfg.model.ridge_alpha = None  # null: the linear part stays at zero
-    fresh = train_app.build_module(cfg, dm)
-    train_app._fit_linear_part(cfg, dm, fresh)
+    fresh = build_forecast_module(cfg, dm)
+    fit_linear_part(cfg, dm, fresh)
     assert not fresh.forecaster.net.linear.linear.weight.any()

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from hriml.bench.tracker import main
 from hriml.perception.skeleton_tracker import SkeletonTracker, correspondence_cost, correspondence_cost_matrix
 from hriml.perception.tracking_eval import (
     PRESETS,
@@ -10,7 +11,6 @@ from hriml.perception.tracking_eval import (
     _occluded,
     corrupt,
     evaluate,
-    main,
     make_room_sequence,
     switch_causes,
 )
@@ -179,7 +179,7 @@ def test_motion_compensation_walks_through_a_10_frame_miss(motion_compensation, 
     tr = SkeletonTracker(tau=30, motion_compensation=motion_compensation)
     for t in range(10):  # seen walking
         idA, idB = tr.update(np.stack([A + t * v, B]))
-    for t in range(10, 20):  # missed 10 frames
+    for _ in range(10, 20):  # missed 10 frames
         assert tr.update(B[None]).tolist() == [idB]
     ids = tr.update(np.stack([B, A + 20 * v]))
     assert ids[0] == idB

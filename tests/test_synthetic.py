@@ -293,7 +293,7 @@ def test_write_statistics(tmp_path):
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(["stats.md", "segment_lengths.csv", "wrist_speed.csv", "task_durations.csv", "subjects.csv"])
     md = (out / "stats.md").read_text()
-    assert "python -m hriml.data.synthetic --out" in md.splitlines()[2]
+    assert "hriml-bench synthetic-stats --out" in md.splitlines()[2]
     assert "| fast" in md and "| screw" in md
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 from omegaconf import OmegaConf
 
-from hriml.sim.report import write_table
+from hriml.tables import write_table
 from hriml.training.pose3d_module import report_pose3d
 
 logging.basicConfig(level=logging.WARNING)

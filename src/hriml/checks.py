@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # annotations only
-    import numpy as np
+import numpy as np
 
 __all__ = ["NonFiniteError", "finite_number", "whole_number", "points3"]
 
@@ -43,8 +41,6 @@ def whole_number(what: str, value, low: int) -> int:
 
 def points3(what: str, value, min_count: int = 1, meaning: str = "positions in metres") -> np.ndarray:
     """``value`` as a float64 ``(N, 3)`` array with ``N >= min_count`` finite rows, else one ValueError."""
-    import numpy as np
-
     try:
         p = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as e:

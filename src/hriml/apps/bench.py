@@ -1,97 +1,66 @@
-"""``hriml-bench forecast``: eager PyTorch vs ONNX Runtime latency and throughput of every Table 1 row.
+"""``hriml-bench <what>``: every benchmark and table regenerator of :mod:`hriml.bench`, one subcommand each.
 
-    hriml-bench forecast                                   # all rows, fresh weights, -> experiments/runtime/
-    hriml-bench forecast --sweep multirun/<table1 sweep>   # the trained seed-0 checkpoints instead
-    hriml-bench forecast --rows seq2seq_t2v64 --calls 2000
-    hriml-bench replay                                     # simulation speed, baselines, one core
-    hriml-bench replay --models outputs/train/<run>/export/seq2seq_t2v64.onnx
-    hriml-bench mpc [options of hriml.robot.mpc_bench]     # joint MPC solve time per control step -> experiments/mpc/
-    hriml-bench pose3d                                     # perception stages per frame -> experiments/pose3d_runtime/
+    hriml-bench --help                          # the subcommands, one line each
+    hriml-bench forecast [--sweep multirun/<sweep>]  # eager PyTorch vs ONNX Runtime -> experiments/runtime/
+    hriml-bench mpc --help                      # each subcommand's own options
+
+Each subcommand hands the rest of the command line to its module's ``main(argv)``; a module is imported only
+when its subcommand runs, so ``--help`` and every other subcommand stay fast.
 """
 
 from __future__ import annotations
 
 import argparse
-import shlex
+import importlib
 import sys
-from pathlib import Path
+from collections.abc import Sequence
+
+#: subcommand -> (module of hriml.bench whose ``main(argv)`` runs it, its line in ``hriml-bench --help``)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "forecast": ("forecast", "forecaster latency: eager PyTorch vs ONNX Runtime -> experiments/runtime/"),
+    "replay": ("replay_speed", "simulation speed of a 60 s scenario on one core -> experiments/replay_speed/"),
+    "mpc": ("mpc", "joint MPC (PANOC + ALM) solve time per step, vs OSQP -> experiments/mpc/"),
+    "pose3d": ("pose3d", "multi-person perception per frame: CNN, association, tracker "
+                         "-> experiments/pose3d_runtime/"),
+    "humanoid": ("humanoid_table2", "seed 001 Table 2: humanoid arm angles vs landmark sources "
+                                    "-> experiments/humanoid/"),
+    "multihuman": ("multihuman", "seed 002 multi-human tasks: safety rates, Table V -> experiments/multihuman/"),
+    "tracker": ("tracker", "seed 002 Table III: identity switches of the skeleton tracker -> experiments/tracker/"),
+    "people-tracking": ("people_tracking", "seed 003 people tracker: MOTA / MOTP / IDS "
+                                           "-> experiments/people_tracking/"),
+    "qtc": ("qtc", "time of 10,000-step QTC_B / QTC_C / QTC_BC chains -> experiments/qtc/"),
+    "pose3d-reevaluate": ("pose3d_reevaluate", "re-evaluate a finished hriml-train task=pose3d run in place"),
+    "synthetic-stats": ("synthetic_stats", "statistics of the synthetic motion generator -> data/synthetic/"),
+}
 
 
-def main(argv: list[str] | None = None) -> int:
-    from hriml.runtime.bench import ROWS
+def run(what: str, argv: list[str]) -> int:
+    """``hriml.bench.<module>.main(argv)`` of subcommand ``what``. The module is imported here, when its subcommand
+    runs (torch, ONNX Runtime, the simulations), so ``--help`` and every other subcommand stay fast."""
+    module = importlib.import_module(f"hriml.bench.{SUBCOMMANDS[what][0]}")
+    return int(module.main(argv) or 0)
 
-    args_in = list(sys.argv[1:] if argv is None else argv)
-    if args_in[:1] == ["mpc"]:  # the MPC benchmark has its own options
-        from hriml.robot.mpc_bench import main as mpc_main
 
-        return mpc_main(args_in[1:])
-    if args_in[:1] == ["pose3d"]:
-        from hriml.perception.bench import main as pose3d_main
+def _parser() -> argparse.ArgumentParser:
+    """The top-level parser: only for ``--help`` (every subcommand on one line) and refusing an unknown one."""
+    width = max(len(name) for name in SUBCOMMANDS) + 2
+    listing = "\n".join(f"  {name:<{width}}{line}" for name, (_, line) in SUBCOMMANDS.items())
+    ap = argparse.ArgumentParser(
+        prog="hriml-bench", usage="hriml-bench [-h] <what> [options of <what>]",
+        description="Every benchmark and table regenerator (hriml.bench), one subcommand each.",
+        epilog=f"subcommands:\n{listing}\n\nhriml-bench <what> --help: the options of that subcommand",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("what", metavar="<what>", choices=list(SUBCOMMANDS), help="the benchmark or table to run")
+    return ap
 
-        return pose3d_main(args_in[1:])
 
-    ap = argparse.ArgumentParser(prog="hriml-bench", description=__doc__.split("\n\n")[0])
-    sub = ap.add_subparsers(dest="what", required=True)
-    sub.add_parser("mpc", help="joint MPC (PANOC + ALM) solve time per control step, vs OSQP", add_help=False)
-    sub.add_parser("pose3d", help="multi-person perception: CNN (ORT), association, tracker per frame", add_help=False)
-    fc = sub.add_parser("forecast", help="forecaster latency: eager PyTorch vs ONNX Runtime")
-    fc.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
-    fc.add_argument("--horizons", nargs="+", type=int, default=[330, 720, 1000])
-    fc.add_argument("--calls", type=int, default=1000, help="timed calls per figure (after warm-up)")
-    fc.add_argument("--warmup", type=int, default=100)
-    fc.add_argument("--sweep", type=Path, default=None, help="a table1_ablation multirun folder (trained weights)")
-    fc.add_argument("--out", type=Path, default=Path("experiments/runtime"))
-    rp = sub.add_parser("replay", help="simulation speed of a 60 s hand-following scenario on one core")
-    rp.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run")
-    rp.add_argument("--rounds", type=int, default=3)
-    rp.add_argument("--baselines", nargs="*", default=["zero_velocity", "constant_velocity"])
-    rp.add_argument("--models", nargs="*", default=[], help="exported .onnx (or .ckpt) forecasters")
-    rp.add_argument("--out", type=Path, default=Path("experiments/replay_speed"))
-    args = ap.parse_args(argv)
-    command = "hriml-bench " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
-    if args.what == "replay":
-        return _replay(args, command)
-    if args.calls < 1 or args.warmup < 0:
-        ap.error("--calls must be >= 1 and --warmup >= 0")
-    if args.sweep is not None and not args.sweep.is_dir():
-        print(f"hriml-bench: error: --sweep {args.sweep} is not a folder", file=sys.stderr)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``hriml-bench <what> [options]``; returns the subcommand's exit status."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] not in SUBCOMMANDS:
+        _parser().parse_args(args)  # prints the help, or an error naming the subcommands, and exits
         return 2
-
-    from hriml.runtime.bench import bench_forecast, environment, plot, write_tables
-
-    meta = environment(command, args.calls, args.warmup)
-    try:
-        df = bench_forecast(args.rows, args.horizons, args.calls, args.warmup, sweep=args.sweep,
-                            progress=lambda s: print(s, flush=True))
-    except (FileNotFoundError, ValueError) as e:
-        print(f"hriml-bench: error: {e}", file=sys.stderr)
-        return 2
-    write_tables(df, args.out, meta)
-    plot(df, args.out / "latency.png", horizon_ms=max(args.horizons))
-    print((args.out / "latency.md").read_text())
-    return 0
-
-
-def _replay(args, command: str) -> int:
-    if args.rounds < 1 or args.duration < 5:
-        print("hriml-bench: error: --rounds must be >= 1 and --duration >= 5 s", file=sys.stderr)
-        return 2
-    import torch
-
-    from hriml.apps.replay import build_predictors
-    from hriml.sim.bench import bench_replay, pin_one_core, write_replay_bench
-
-    pinned = pin_one_core()
-    torch.set_num_threads(1)
-    try:
-        predictors = build_predictors(args.models, args.baselines, "UPPER8", 15.0, 1, 3)
-        df = bench_replay(predictors, args.duration, args.rounds, progress=lambda s: print(s, flush=True))
-    except (FileNotFoundError, ValueError) as e:
-        print(f"hriml-bench: error: {e}", file=sys.stderr)
-        return 2
-    write_replay_bench(df, args.out, command, pinned, 1)
-    print((args.out / "replay_speed.md").read_text())
-    return 0
+    return run(args[0], args[1:])
 
 
 if __name__ == "__main__":

@@ -23,9 +23,13 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from hriml.apps._cli import check_config_types, user_errors
+from hriml.files import atomic_write_text
+from hriml.runtime.predictor import load_predictor
+from hriml.training.evaluation import evaluate_forecaster, plot_results, write_results
 
 log = logging.getLogger("hriml.evaluate")
 
@@ -34,11 +38,6 @@ EVALUATE_TYPES = {"ckpt": str, "threads": (int, type(None)), "radius": float, "b
 
 
 def evaluate(cfg: DictConfig) -> dict:
-    from hydra.utils import instantiate
-
-    from hriml.runtime.predictor import load_predictor
-    from hriml.training.evaluation import atomic_write_text, evaluate_forecaster, plot_results, write_results
-
     check_config_types(cfg, EVALUATE_TYPES)
     # every mandatory key (data.paths of data=bvh / csv) is checked before the model is loaded
     data_cfg = OmegaConf.to_container(cfg.data, resolve=True, throw_on_missing=True)

@@ -41,9 +41,15 @@ from pathlib import Path
 
 import hydra
 import numpy as np
+import pandas as pd
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from hriml import kinds
 from hriml.apps._cli import user_errors
+from hriml.perception.operators import load_action_classifier
+from hriml.qsr.hmm import QTCClassifier
+from hriml.qsr.hmm_onnx import export_classifier
 
 log = logging.getLogger("hriml.export")
 
@@ -57,15 +63,11 @@ def checkpoint_kind(path) -> str:
     """``"forecast"``, ``"pose3d"``, ``"action"`` or ``"qtc_hmm"`` for the model file at ``path``; a clear error
     otherwise."""
     if str(path).endswith(".npz"):
-        from hriml.qsr.hmm import QTCClassifier
-
         QTCClassifier.load(Path(str(path)).expanduser())  # a clear error for a wrong or corrupt file
         return "qtc_hmm"
-    from hriml.training.action_module import MODEL_KIND as ACTION_KIND
-    from hriml.training.checkpoint import load_checkpoint
-    from hriml.training.forecast_module import MODEL_KIND as FORECAST_KIND
-    from hriml.training.pose3d_module import MODEL_KIND as POSE3D_KIND
+    from hriml.training.checkpoint import load_checkpoint  # pulls torch: loaded when a file is checked, not for --help
 
+    ACTION_KIND, FORECAST_KIND, POSE3D_KIND = kinds.ACTION_CLASSIFIER, kinds.FORECASTER, kinds.POSE3D
     expected = (f"expected a checkpoint of hriml-train: a forecaster or 3D pose CNN Lightning checkpoint "
                 f"(hyper_parameters kind {FORECAST_KIND!r} or {POSE3D_KIND!r}) or an action classifier file "
                 f"(kind {ACTION_KIND!r})")
@@ -77,16 +79,14 @@ def checkpoint_kind(path) -> str:
         return "action"
     hp = ckpt.get("hyper_parameters")
     found = hp.get("kind") if isinstance(hp, dict) else ckpt.get("kind")
-    kinds = {FORECAST_KIND: "forecast", POSE3D_KIND: "pose3d"}
-    if isinstance(hp, dict) and found in kinds:
-        return kinds[found]
+    by_kind = {FORECAST_KIND: "forecast", POSE3D_KIND: "pose3d"}
+    if isinstance(hp, dict) and found in by_kind:
+        return by_kind[found]
     raise ValueError(f"ckpt={Path(str(path)).expanduser()}: unknown model kind {found!r}; {expected}")
 
 
 def _user_set(cfg: DictConfig, key: str) -> bool:
     """Whether ``key`` was given on the command line (Hydra app), else whether it differs from the default."""
-    from hydra.core.hydra_config import HydraConfig
-
     try:
         overrides = HydraConfig.get().overrides.task
     except ValueError:  # composed outside a Hydra app (tests, notebooks)
@@ -96,7 +96,7 @@ def _user_set(cfg: DictConfig, key: str) -> bool:
 
 
 def _out_path(cfg: DictConfig, name: str) -> Path:
-    from hriml.runtime.export import default_export_path
+    from hriml.runtime.export import default_export_path  # pulls torch: keeps --help fast
 
     out = default_export_path(cfg.ckpt, name) if cfg.out is None else Path(str(cfg.out)).expanduser()
     if out.is_dir():
@@ -124,8 +124,6 @@ def _options(cfg: DictConfig, kind: str) -> tuple[float, list[int]]:
 
 def _table(kind: str, ckpt, res: dict, columns: list[str]) -> str:
     """The parity report of a pose3d / action export: a header line and a markdown table (pandas)."""
-    import pandas as pd
-
     rows = [(*(k if isinstance(k, tuple) else (k,)), v) for k, v in res["parity"].items()]
     df = pd.DataFrame(rows, columns=[*columns, "max abs(ORT - PyTorch)"])
     head = (f"exported {kind} ({res['nodes']} nodes) to {res['path']} from {ckpt}\n"
@@ -136,7 +134,7 @@ def _table(kind: str, ckpt, res: dict, columns: list[str]) -> str:
 
 
 def _export_forecast(cfg: DictConfig):
-    from hriml.runtime.export import export_onnx
+    from hriml.runtime.export import export_onnx  # pulls torch: keeps --help fast
 
     batch_sizes = OmegaConf.to_container(cfg.batch_sizes, resolve=True) if cfg.batch_sizes is not None else (1, 3, 16)
     lengths = OmegaConf.to_container(cfg.lengths, resolve=True) if cfg.lengths is not None else None
@@ -150,8 +148,8 @@ def _export_forecast(cfg: DictConfig):
 
 
 def _export_pose3d(cfg: DictConfig) -> dict:
-    from hriml.runtime.export_pose3d import export_pose3d
-    from hriml.training.pose3d_module import load_pose3d_net
+    from hriml.runtime.export_pose3d import export_pose3d  # pulls torch: keeps --help fast
+    from hriml.training.pose3d_module import load_pose3d_net  # pulls torch and lightning: keeps --help fast
 
     tol, bs = _options(cfg, "pose3d")
     checks = tuple((b, h, w) for b, (_, h, w) in zip(bs, cycle(POSE3D_CHECKS)))
@@ -167,8 +165,7 @@ def _export_pose3d(cfg: DictConfig) -> dict:
 
 
 def _export_action(cfg: DictConfig) -> dict:
-    from hriml.runtime.export_action import export_action
-    from hriml.training.action_module import load_action_classifier
+    from hriml.runtime.export_action import export_action  # pulls torch: keeps --help fast
 
     tol, bs = _options(cfg, "action")
     out = _out_path(cfg, "action_classifier")
@@ -177,10 +174,7 @@ def _export_action(cfg: DictConfig) -> dict:
 
 
 def _export_qtc_hmm(cfg: DictConfig) -> dict:
-    import onnx
-
-    from hriml.qsr.hmm import QTCClassifier
-    from hriml.qsr.hmm_onnx import export_classifier
+    import onnx  # heavy: only to count the exported graph's nodes
 
     for key in ("tolerance", "batch_sizes"):
         if _user_set(cfg, key):
@@ -204,7 +198,7 @@ def export(cfg: DictConfig):
     kind = checkpoint_kind(cfg.ckpt)
     if kind == "forecast":
         return _export_forecast(cfg)
-    from hriml.runtime.export import log_export_to_mlflow
+    from hriml.runtime.export import log_export_to_mlflow  # pulls torch and mlflow: keeps --help fast
 
     res = {"pose3d": _export_pose3d, "action": _export_action, "qtc_hmm": _export_qtc_hmm}[kind](cfg)
     res["kind"], res["mlflow_run_id"] = kind, None

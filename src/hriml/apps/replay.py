@@ -35,6 +35,14 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from hriml.apps._cli import user_errors
+from hriml.files import atomic_write_text
+from hriml.runtime.lineup import build_predictors
+from hriml.sim import report
+from hriml.sim.passby_replay import passby_replay
+from hriml.sim.perception_replay import perception_replay
+from hriml.sim.scenarios import SCENARIOS
+from hriml.tables import write_table
+from hriml.training.tracking import log_replay_run
 
 log = logging.getLogger("hriml.replay")
 
@@ -47,8 +55,6 @@ TITLES = {
 
 def build_scenario(cfg: dict):
     """A scenario object from its config (the ``scenario/`` group); unknown keys are an error."""
-    from hriml.sim.scenarios import SCENARIOS
-
     cfg = dict(cfg)
     kind = cfg.pop("kind", None)
     cfg.pop("name", None)
@@ -58,27 +64,6 @@ def build_scenario(cfg: dict):
         return SCENARIOS[kind](**cfg)
     except TypeError as e:
         raise ValueError(f"scenario ({kind}): {e}") from None
-
-
-def build_predictors(models, baselines, layout: str, fps: float, threads: int | None, cv_frames: int) -> dict:
-    """``name -> Predictor``: the models by file stem (made unique), then the baselines by name."""
-    from hriml.runtime.baselines import make_baseline
-    from hriml.runtime.predictor import load_predictor
-
-    out: dict = {}
-    for m in models or []:
-        p = load_predictor(str(m), threads=threads)
-        name = Path(str(m)).stem
-        base, i = name, 2
-        while name in out:
-            name, i = f"{base}_{i}", i + 1
-        out[name] = p
-    for b in baselines or []:
-        kw = {"fit_frames": int(cv_frames)} if b == "constant_velocity" else {}
-        out[b] = make_baseline(b, layout=layout, fps=fps, t_out=int(round(fps)), **kw)
-    if not out:
-        raise ValueError("nothing to replay: give models=[...] and/or baselines=[zero_velocity, constant_velocity]")
-    return out
 
 
 def _notes(scn, cfg, df) -> list[str]:
@@ -101,19 +86,12 @@ def _notes(scn, cfg, df) -> list[str]:
 
 def replay(cfg: DictConfig) -> dict:
     if cfg.scenario.get("kind") == "multihuman_perception":  # the perception chain in a multi-human task
-        from hriml.sim.perception_replay import perception_replay
-
         return perception_replay(cfg)
     if cfg.scenario.get("kind") == "passby_online":  # the pass-by HMMs online on the people tracker's output
-        from hriml.sim.passby_replay import passby_replay
-
         return passby_replay(cfg)
-    from hriml.files import atomic_write_text
-    from hriml.sim import report
-
     threads = int(cfg.threads) if cfg.get("threads") else None
     if threads:
-        import torch
+        import torch  # heavy: only to limit a model's threads
 
         torch.set_num_threads(threads)
     scn_cfg = OmegaConf.to_container(cfg.scenario, resolve=True)
@@ -139,9 +117,9 @@ def replay(cfg: DictConfig) -> dict:
         table = report.rmse_table(df, cfg.reference)
     else:
         table = report.reaction_table(df, cfg.reference)
-    report.write_table(table, out, "results", title, _notes(scn, cfg, df))
+    write_table(table, out, "results", title, _notes(scn, cfg, df))
     timing = report.timing_table(df)
-    report.write_table(timing, out, "timing", f"Per-step time of each stage: {scn.name}",
+    write_table(timing, out, "timing", f"Per-step time of each stage: {scn.name}",
                        ["truth = generating the true motion; sensing per delivered frame; prediction and control "
                         "per control tick; real_time_factor = simulated s / wall s of all four stages",
                         "fallback_tick_pct: ticks on which the model's stream refused (a gap or a joint missing "
@@ -150,7 +128,7 @@ def replay(cfg: DictConfig) -> dict:
                         f"threads = {threads}; rig calibration (once per scenario) {scn.calibration_s:.2f} s"])
     # one comparison document: the behaviour table, then each predictor's per-step times
     atomic_write_text(out / "results.md", (out / "results.md").read_text() + "\n#" + (out / "timing.md").read_text())
-    report.write_table(scn.calibration.table.reset_index(), out, "calibration",
+    write_table(scn.calibration.table.reset_index(), out, "calibration",
                        "Thermal -> depth pixel mapping fitted on the simulated calibration recording",
                        [f"the scenario uses: {scn.rig.mapping}"])
     figures = []
@@ -175,8 +153,6 @@ def replay(cfg: DictConfig) -> dict:
 
 def _log_mlflow(cfg, scn, table, timing, out: Path) -> str | None:
     """One run of experiment ``hriml-replay``: parameters, headline metrics, the run folder's files."""
-    from hriml.training.tracking import log_replay_run
-
     params = {"scenario": scn.name, "models": ",".join(str(m) for m in cfg.models) or "-",
               "baselines": ",".join(cfg.baselines) or "-", "seed": scn.seed, "lead_s": scn.lead_s}
     metrics = {}

@@ -19,8 +19,9 @@ import numpy as np
 import pandas as pd
 import torch
 
-from hriml.runtime.bench import cpu_model as cpu_name
-from hriml.runtime.bench import latencies_ms
+from hriml.bench.forecast import latencies_ms
+from hriml.machine import cpu_model as cpu_name
+from hriml.tables import pyplot
 from hriml.training.evaluation import ACCURACY_DEFINITION, atomic_write_text, horizon_note
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
@@ -63,7 +64,7 @@ def collect(sweep_dirs: list[Path]) -> list[dict]:
 
 def time_per_horizon(ckpt: str, fps: float, repeats: int = 200, warmup: int = 20) -> dict[int, tuple[float, float]]:
     """Median and 90th percentile (ms) of one batch-1 forecast per horizon, eager PyTorch, one thread."""
-    from hriml.training.checkpoint import load_forecast_module
+    from hriml.training.checkpoint import load_forecast_module  # pulls lightning: only when checkpoints are timed
 
     module = load_forecast_module(ckpt)
     fc, hp = module.forecaster, module.hparams
@@ -146,11 +147,7 @@ def build_table(jobs: list[dict], repeats: int = 200) -> tuple[pd.DataFrame, pd.
 
 
 def plot(raw: pd.DataFrame, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.5))
     names = list(dict.fromkeys(raw["model"]))
     width = 0.8 / len(HORIZONS_MS)
@@ -169,7 +166,8 @@ def plot(raw: pd.DataFrame, path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="hriml-table1", description=__doc__.split("\n\n")[0])
-    ap.add_argument("sweeps", nargs="+", type=Path, help="multirun folder(s) of hriml-train -m experiment=table1_ablation")
+    ap.add_argument("sweeps", nargs="+", type=Path,
+                    help="multirun folder(s) of hriml-train -m experiment=table1_ablation")
     ap.add_argument("--out", type=Path, default=Path("experiments/table1"))
     ap.add_argument("--repeats", type=int, default=200, help="timed calls per model and horizon")
     args = ap.parse_args(argv)
@@ -189,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     md = [
         "# Table 1: the Seq2Seq ablation on the synthetic test split",
         "",
-        f"Regenerate: `hriml-train -m experiment=table1_ablation` then `hriml-table1 {' '.join(map(str, args.sweeps))}`.",
+        "Regenerate: `hriml-train -m experiment=table1_ablation` then "
+        f"`hriml-table1 {' '.join(map(str, args.sweeps))}`.",
         "",
         f"- {horizon_note(fps)}",
         f"- {ACCURACY_DEFINITION.format(radius_cm=radius * 100)}.",
@@ -202,7 +201,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.repeats} calls after warm-up, seed-0 checkpoint; {cpu_name()}, torch {torch.__version__}. "
         "ONNX Runtime figures belong to the runtime benchmark.",
         "- Hidden sizes keep the ratios of the paper's 'Number of GRUs' column, scaled by 1/20 for the CPU.",
-        *([f"- **{len(diverged)} job(s) diverged** and are not in the table: {', '.join(diverged)}."] if diverged else []),
+        *([f"- **{len(diverged)} job(s) diverged** and are not in the table: {', '.join(diverged)}."]
+          if diverged else []),
         "",
         table.drop(columns=["model"]).to_markdown(index=False),
         "",

@@ -1,6 +1,6 @@
 """Seed 001's Table 2 from simulated landmark sources: standard error per angle, robot vs Kinect / MediaPipe.
 
-``python -m hriml.robot.humanoid_table2 [--out experiments/humanoid]`` writes ``table2.csv`` and
+``hriml-bench humanoid [--out experiments/humanoid]`` writes ``table2.csv`` and
 ``table2.md``.
 
 The seed films a person with a webcam (MediaPipe Pose) and a Kinect v2, computes the five angles (LSE, RSE,
@@ -418,12 +418,12 @@ def _markdown(df: pd.DataFrame, stats: dict, args: argparse.Namespace) -> str:
     frames = stats["frames"]
     clamp = ", ".join(f"{k} {100 * stats['clamped'][k] / frames:.1f} %" for k in ANGLES)
     held = ", ".join(f"{k} {100 * stats['ik_held'][k] / frames:.2f} %" for k in ANGLES)
-    cmd = (f"python -m hriml.robot.humanoid_table2 --out {args.out} --subjects {args.subjects} "
+    cmd = (f"hriml-bench humanoid --out {args.out} --subjects {args.subjects} "
            f"--duration {args.duration:g} --seed {args.seed} --plane {args.plane}")
     return "\n".join([
         "# Seed 001, Table 2 (simulated): standard error between robot, Kinect and MediaPipe joint angles",
         "",
-        f"Regenerate: `{cmd}`. Models and definitions: `README.md` and `src/hriml/robot/humanoid_table2.py`.",
+        f"Regenerate: `{cmd}`. Models and definitions: `README.md` and `src/hriml/bench/humanoid_table2.py`.",
         "",
         (f"{args.subjects} synthetic subjects x {args.duration:g} s at 30 FPS = {frames} frames; angles in the "
          f"{'camera image plane' if args.plane == 'image' else 'body frontal plane'}. Degrees; "
@@ -458,7 +458,7 @@ def _markdown(df: pd.DataFrame, stats: dict, args: argparse.Namespace) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m hriml.robot.humanoid_table2", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="hriml-bench humanoid", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="experiments/humanoid", help="folder for table2.csv and table2.md")
     p.add_argument("--subjects", type=int, default=8)
     p.add_argument("--duration", type=float, default=60.0, help="seconds of motion per subject")
@@ -478,6 +478,3 @@ def main(argv: Sequence[str] | None = None) -> None:
     print(_markdown(df, stats, args))
     print(f"wrote {out / 'table2.csv'} and {out / 'table2.md'} in {time.perf_counter() - t0:.1f} s")
 
-
-if __name__ == "__main__":
-    main()

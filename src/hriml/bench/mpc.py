@@ -15,7 +15,7 @@ Per solver, side by side in one run on the same targets:
 ``"osqp"``, when the package is installed, solves the same QP (6 joints stacked, warm-started, eps 1e-6,
 polished) through its Python interface: a reference for what a compiled QP solver costs here.
 
-Regenerate: ``python -c "from hriml.robot.mpc_bench import main; main()"`` (writes ``experiments/mpc/``).
+Regenerate: ``hriml-bench mpc`` (writes ``experiments/mpc/``).
 """
 
 from __future__ import annotations
@@ -34,14 +34,16 @@ import numpy as np
 import pandas as pd
 
 from hriml.files import atomic_write_text
+from hriml.machine import cpu_model
 from hriml.robot.mpc import JointMPC, MPCConfig, horizon_matrices
+from hriml.robot.ur5 import fk
 
 __all__ = ["HOME", "bench_mpc", "bangbang_time", "write_mpc_bench", "main"]
 
 #: A typical UR5 working pose (rad): upper arm level, forearm pointing forward-down, tool down.
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 
-COMMAND = 'python -c "from hriml.robot.mpc_bench import main; main()"'
+COMMAND = 'python -c "from hriml.bench.mpc import main; main()"'
 
 
 def bangbang_time(distance, qdot_max: float = 1.5, qddot_max: float = 3.0) -> np.ndarray:
@@ -52,31 +54,20 @@ def bangbang_time(distance, qdot_max: float = 1.5, qddot_max: float = 3.0) -> np
     return np.where(d >= d_full, d / qdot_max + qdot_max / qddot_max, 2.0 * np.sqrt(d / qddot_max))
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 class _OSQPController:
     """The same MPC as a QP (decisions u, states eliminated) for OSQP: 6 joints stacked block-diagonally."""
 
     def __init__(self, cfg: MPCConfig, n_joints: int):
-        import osqp
-        import scipy.sparse as sp
+        import osqp  # optional (the [test] extra): the reference solver only
+        import scipy.sparse as sp  # the QP's matrices, for OSQP only
 
         N = cfg.horizon
         A, B = horizon_matrices(N, cfg.ts)
         H = 2.0 * (cfg.Q[0] * A.T @ A + cfg.Q[1] * B.T @ B + cfg.R * np.eye(N))
-        I = sp.identity(n_joints, format="csc")
+        eye_j = sp.identity(n_joints, format="csc")
         self.cfg, self.J, self.N, self.A, self.B = cfg, n_joints, N, A, B
-        P = sp.kron(I, sp.csc_matrix(np.triu(H)), format="csc")
-        Acon = sp.kron(I, sp.csc_matrix(np.vstack([B, np.eye(N)])), format="csc")
+        P = sp.kron(eye_j, sp.csc_matrix(np.triu(H)), format="csc")
+        Acon = sp.kron(eye_j, sp.csc_matrix(np.vstack([B, np.eye(N)])), format="csc")
         self.solver = osqp.OSQP()
         self.solver.setup(P=P, q=np.zeros(n_joints * N), A=Acon, l=-np.ones(2 * n_joints * N),
                           u=np.ones(2 * n_joints * N), eps_abs=1e-6, eps_rel=1e-6, polishing=True, verbose=False,
@@ -241,10 +232,6 @@ def bench_mpc(n_steps: int = 2000, seed: int = 0, scenarios: tuple[str, ...] = (
         raise ValueError(f"bench_mpc: n_steps must be an integer >= 1, got {n_steps!r}")
     cfg = config if config is not None else MPCConfig()
     seg_steps = max(1, int(round(segment_s / dt)))
-    try:
-        from hriml.robot.ur5 import fk
-    except ImportError:  # pragma: no cover - the UR5 module is optional here
-        fk = None
     env = {"command": COMMAND, "cpu": cpu_model(), "cores": os.cpu_count(), "python": platform.python_version(),
            "numpy": np.__version__, "platform": platform.platform(), "n_steps": int(n_steps), "seed": int(seed),
            "segment_s": segment_s, "dt": dt, "settle_tol_rad": settle_tol, "config": dataclasses.asdict(cfg)}
@@ -257,7 +244,7 @@ def bench_mpc(n_steps: int = 2000, seed: int = 0, scenarios: tuple[str, ...] = (
         for solver in solvers:
             if solver == "osqp":
                 try:
-                    import osqp
+                    import osqp  # optional (the [test] extra): skip its rows without it
                 except ImportError:
                     continue
                 env["osqp"] = osqp.__version__

@@ -10,13 +10,27 @@ on 2 cores and flat in the number of people, association <= 2 ms and tracker <= 
 
 from __future__ import annotations
 
+import argparse
 import os
+import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+import onnxruntime as ort
 import pandas as pd
+import torch
+
+from hriml.data.pose3d_targets import encode_targets
+from hriml.data.scenes import make_scene_sequence, render
+from hriml.machine import cpu_model
+from hriml.models.pose3d import Pose3DNet, limbs_of
+from hriml.perception.pose3d_inference import associate
+from hriml.perception.skeleton_tracker import SkeletonTracker
+from hriml.runtime.export_pose3d import export_pose3d
+from hriml.tables import write_table
 
 __all__ = ["bench_pose3d", "main"]
 
@@ -34,16 +48,7 @@ def _median_ms(fn, n: int, warmup: int = 3) -> float:
 
 def bench_pose3d(people=(1, 2, 3, 4), calls: int = 30, threads: int = 2, seed: int = 0,
                  model: str | Path | None = None) -> pd.DataFrame:
-    import onnxruntime as ort
-    import torch
-
-    from hriml.data.pose3d_targets import encode_targets
-    from hriml.data.scenes import make_scene_sequence, render
-    from hriml.models.pose3d import Pose3DNet, limbs_of
-    from hriml.perception.pose3d_inference import associate
-    from hriml.perception.skeleton_tracker import SkeletonTracker
-    from hriml.runtime.export_pose3d import export_pose3d
-
+    """One row per number of people: the median ms of the CNN (ORT), the association and the tracker."""
     torch.manual_seed(seed)
     if model is not None and not Path(model).is_file():
         raise FileNotFoundError(f"--model {model}: no such ONNX file (export one with hriml-export)")
@@ -54,50 +59,46 @@ def bench_pose3d(people=(1, 2, 3, 4), calls: int = 30, threads: int = 2, seed: i
         so = ort.SessionOptions()
         so.intra_op_num_threads = threads
         sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
-        rows = []
-        for n in people:
-            sc = make_scene_sequence(n, 2.0, fps=10, seed=seed + n)
-            r = render(sc, 0)
-            W, H = sc.camera.image_size
-            image = np.stack([r["depth"], r["thermal"]])[None].astype(np.float32)
-            t = encode_targets(r["joints_2d"], r["joints_3d"], r["visible"], limbs_of(), Pose3DNet.map_size(H, W))
-            K = sc.camera.intrinsics.K
-            found = associate(t["heatmaps"], t["pafs"], t["locmaps"], K)
-            tracker = SkeletonTracker()
-            frames = [render(sc, k)["joints_3d"] for k in range(5)]
-            k = [0]
-
-            def track():
-                tracker.update(frames[k[0] % len(frames)])
-                k[0] += 1
-
-            row = {
-                "people": n, "people_found": len(found), "image": f"{W}x{H}",
-                "cnn_ort_ms": _median_ms(lambda: sess.run(None, {"image": image}), calls),
-                "association_ms": _median_ms(lambda: associate(t["heatmaps"], t["pafs"], t["locmaps"], K), calls),
-            }  # fmt: skip
-            if model is not None:  # the trained network's own maps
-                hm, pf, lm = (a[0] for a in sess.run(None, {"image": image}))
-                row["people_found_cnn"] = len(associate(hm, pf, lm, K))
-                row["association_cnn_ms"] = _median_ms(lambda: associate(hm, pf, lm, K), calls)
-            rows.append({
-                **row,
-                "tracker_ms": _median_ms(track, max(calls, 100)),
-                "render_ms": _median_ms(lambda: render(sc, 0), 5, warmup=1),
-            })  # fmt: skip
+        rows = [_row(n, sess, calls, seed, trained=model is not None) for n in people]
     return pd.DataFrame(rows)
 
 
+def _row(n: int, sess, calls: int, seed: int, trained: bool) -> dict:
+    """The timings for one scene of ``n`` people: the CNN (``sess``), the association on the scene's ideal maps
+    (and, for a ``trained`` network, on its own maps), the tracker and the renderer."""
+    sc = make_scene_sequence(n, 2.0, fps=10, seed=seed + n)
+    r = render(sc, 0)
+    W, H = sc.camera.image_size
+    image = np.stack([r["depth"], r["thermal"]])[None].astype(np.float32)
+    t = encode_targets(r["joints_2d"], r["joints_3d"], r["visible"], limbs_of(), Pose3DNet.map_size(H, W))
+    K = sc.camera.intrinsics.K
+    found = associate(t["heatmaps"], t["pafs"], t["locmaps"], K)
+    tracker = SkeletonTracker()
+    frames = [render(sc, k)["joints_3d"] for k in range(5)]
+    k = [0]
+
+    def track():
+        tracker.update(frames[k[0] % len(frames)])
+        k[0] += 1
+
+    row = {
+        "people": n, "people_found": len(found), "image": f"{W}x{H}",
+        "cnn_ort_ms": _median_ms(lambda: sess.run(None, {"image": image}), calls),
+        "association_ms": _median_ms(lambda: associate(t["heatmaps"], t["pafs"], t["locmaps"], K), calls),
+    }  # fmt: skip
+    if trained:  # the trained network's own maps
+        hm, pf, lm = (a[0] for a in sess.run(None, {"image": image}))
+        row["people_found_cnn"] = len(associate(hm, pf, lm, K))
+        row["association_cnn_ms"] = _median_ms(lambda: associate(hm, pf, lm, K), calls)
+    return {
+        **row,
+        "tracker_ms": _median_ms(track, max(calls, 100)),
+        "render_ms": _median_ms(lambda: render(sc, 0), 5, warmup=1),
+    }  # fmt: skip
+
+
 def main(argv=None) -> int:
-    import argparse
-    import platform
-    import sys
-
-    import onnxruntime
-
-    from hriml.runtime.bench import cpu_model
-    from hriml.sim.report import write_table
-
+    """``hriml-bench pose3d``: run :func:`bench_pose3d`, write ``pose3d_runtime.{csv,md}`` and print it."""
     ap = argparse.ArgumentParser(prog="hriml-bench pose3d", description=__doc__.split("\n\n")[0])
     ap.add_argument("--calls", type=int, default=30)
     ap.add_argument("--threads", type=int, default=2)
@@ -112,7 +113,7 @@ def main(argv=None) -> int:
     df = bench_pose3d(calls=a.calls, threads=a.threads, model=a.model)
     write_table(df, a.out, "pose3d_runtime", "Multi-person perception: per-frame time of each stage (ms, median)",
                 [f"machine: {cpu_model()}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, "
-                 f"onnxruntime {onnxruntime.__version__}; ORT intra-op threads = {a.threads}",
+                 f"onnxruntime {ort.__version__}; ORT intra-op threads = {a.threads}",
                  ("cnn_ort_ms: the exported Pose3DNet " + (f"{a.model}" if a.model else "(untrained weights: the "
                   "time does not depend on them)") + " on a 2-channel (depth, thermal) 455x256 frame; "
                   "association_ms: Algorithm 1 on the frame's ground-truth-encoded maps"

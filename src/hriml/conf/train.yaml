@@ -1,41 +1,21 @@
 # hriml-train: the seed's pose forecaster (Time2Vec 64 + attention + residual + Bi-GRU) on synthetic data.
-# Groups: task (forecast | pose3d | action | qtc_hmm), data, model, trainer, callbacks, logger, experiment (paper-table
-# presets), hydra/launcher. task=pose3d, action and qtc_hmm bring their own settings (conf/task/*.yaml).
+# Groups: task (forecast | pose3d | action | qtc_hmm: what is trained, a task object built from its _target_ with
+# its own settings and groups, conf/task/*.yaml), logger, experiment (paper-table presets), hydra/launcher. The
+# forecast task brings the data, model, trainer and callbacks groups; task=pose3d the trainer and callbacks.
 defaults:
   - _self_
-  - data: synthetic
-  - model: seq2seq_t2v64
-  - trainer: default
-  - callbacks: default
   - logger: mlflow
   - task: forecast
   - experiment: null
 
 seed: 0
 threads: null          # torch intra-op threads (null: torch's default); sweeps set 1 per job
-ckpt_path: null        # resume: a checkpoint file, or "last" for <run dir>/checkpoints/last.ckpt
-init_from: null        # fine-tune: start from another run's weights (same model, layout, window), e.g. a
-                       # synthetic-pretrained best.ckpt with data=cmu; optimiser and steps start afresh
-optim:
-  lr: 0.005            # seed §III: Adam, learning rate 0.005
-  weight_decay: 0.0
-  scheduler: cosine     # cosine decay of lr over trainer.max_steps; none = constant lr
-augment:
-  # SD (m) of Gaussian noise added to the past poses while training, along the body's lateral, forward and
-  # up axes; null = clean. [0.012, 0.035, 0.012] matches the simulated thermal + depth rig facing the
-  # person (hriml.sensing; its depth axis is the noisy one), for models replayed by hriml-replay.
-  input_noise_m: null
-  mirror: false        # mirror half of each training batch left-right (body frame x -> -x, l_/r_ joints swapped)
-evaluate:
-  split: test          # after training, the best checkpoint is evaluated on this split
-  radius: 0.10         # accuracy = share of predicted joints within this many metres
-  figures: true
 
 hydra:
   run:
-    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}_${model.name}_s${seed}
+    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}_${task.name}_s${seed}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${model.name}_s${seed}
+    subdir: ${hydra.job.num}_${task.name}_s${seed}
   job:
     chdir: false

@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hriml.data.bvh import BVH_TO_WORLD, _axis_rotations
+from hriml.data.bvh import BVH_TO_WORLD, _axis_rotations, load_bvh
 from hriml.data.joint_maps import JointMap
 from hriml.data.plausibility import FRAME_RATE_RANGE_HZ, check_arm_length, in_range
 from hriml.data.sequence import MotionSequence, resample
@@ -696,7 +696,8 @@ def load_asf_amc(
         if sources[j]:
             poses[:, k] = world[:, [col[b] for b in sources[j]]].mean(axis=1)
     if check_units:
-        check_arm_length(poses, lay, where, f"the ASF's ':units length {skel.length_unit:g}' ({skel.scale_m:g} m per unit)",
+        check_arm_length(poses, lay, where,
+                         f"the ASF's ':units length {skel.length_unit:g}' ({skel.scale_m:g} m per unit)",
                          "the ASF's units are wrong (check_units=False loads it anyway)")
     subject, trial = cmu_trial_name(amc_path)
     seq = MotionSequence(
@@ -757,8 +758,6 @@ def load_cmu_folder(
     is not read twice). Each sequence's ``subject``/``meta["trial"]`` are CMU's (``03``, ``03_01``; from
     ``cmu_cc_007_01.bvh``: ``07``, ``07_01``), sorted by trial. A folder without motion files is a
     ``ValueError`` naming it."""
-    from hriml.data.bvh import load_bvh
-
     folder = Path(str(root)).expanduser()
     if not folder.is_dir():
         raise FileNotFoundError(f"CMU folder {str(folder)!r} does not exist (point data.root at a CMU mocap folder)")

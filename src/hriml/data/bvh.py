@@ -50,8 +50,12 @@ from hriml.data.joint_maps import (
     get_joint_map,
     make_joint_map,
 )
-from hriml.data.plausibility import ARM_LENGTH_RANGE_M  # noqa: F401 (re-exported for older imports)
-from hriml.data.plausibility import FRAME_RATE_RANGE_HZ, check_arm_length, in_range
+from hriml.data.plausibility import (
+    ARM_LENGTH_RANGE_M,  # noqa: F401 (re-exported for older imports)
+    FRAME_RATE_RANGE_HZ,
+    check_arm_length,
+    in_range,
+)
 from hriml.data.sequence import MotionSequence, resample
 from hriml.skeleton import get_layout
 

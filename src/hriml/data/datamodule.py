@@ -30,8 +30,8 @@ scenario's ``rig:`` block; default ``conf/scenario/hand_following.yaml``'s).
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import lightning as L
 import numpy as np
@@ -39,9 +39,14 @@ import torch
 from torch.utils.data import DataLoader
 
 from hriml.checks import finite_number, whole_number
-from hriml.data.resumable import ResumableLoader
+from hriml.data.asf_amc import load_cmu_folder
+from hriml.data.bvh import load_bvh
+from hriml.data.csv_loader import load_csv_segments
+from hriml.data.observed import observe_splits, observed_options
 from hriml.data.plausibility import DEFAULT_MAX_GAP_S
+from hriml.data.resumable import ResumableLoader
 from hriml.data.sequence import MotionSequence, resample
+from hriml.data.synthetic import generate_dataset, split_by_subject
 from hriml.data.windows import WindowDataset, frames_for
 
 __all__ = ["ForecastDataModule", "load_sources"]
@@ -70,15 +75,11 @@ def _expand(paths: Sequence[str] | str, suffixes: tuple[str, ...]) -> list[Path]
 def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
     """Load ``train``/``val``/``test`` sequences at the model's rate and layout from a data config dict; with
     ``cfg["observed"]`` set, the chosen splits' sequences carry the rig's view in ``meta["observed"]``."""
-    from hriml.data.observed import observe_splits, observed_options
-
     source, fps, layout = cfg["source"], float(cfg["fps"]), cfg["layout"]
     observed = observed_options(cfg.get("observed"))  # checked before the (slow) loading
     if source == "mixed":
         return _mixed_splits(cfg)
     if source == "synthetic":
-        from hriml.data.synthetic import generate_dataset, split_by_subject
-
         syn = cfg.get("synthetic", {}) or {}
         seqs = generate_dataset(
             n_subjects=int(syn.get("n_subjects", 16)),
@@ -92,8 +93,6 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
             test_subjects=tuple(syn.get("test_subjects", ("S15", "S16"))),
         )
     elif source in ("bvh", "inhard"):
-        from hriml.data.bvh import load_bvh
-
         if source == "inhard":
             root = cfg.get("root")
             if not root or not Path(str(root)).is_dir():
@@ -110,8 +109,6 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
             s.subject = s.subject or (f"P{int(m.group(1)):02d}" if m and source == "inhard" else f.stem)
         splits = _split_files(seqs, files, cfg)
     elif source == "cmu":
-        from hriml.data.asf_amc import load_cmu_folder
-
         root = cfg.get("root")
         if not root or not Path(str(root)).is_dir():
             raise FileNotFoundError(
@@ -156,8 +153,6 @@ def _mixed_splits(cfg: dict) -> dict[str, list[MotionSequence]]:
 
 def _load_csv_files(files: list[Path], layout: str, cfg: dict) -> tuple[list[MotionSequence], list[Path]]:
     """Every segment of every CSV file (split at gaps of more than ``max_gap_s``), and the file of each."""
-    from hriml.data.csv_loader import load_csv_segments
-
     seqs, owners = [], []
     for f in files:
         for s in load_csv_segments(
@@ -180,7 +175,8 @@ def _split_files(seqs, files, cfg) -> dict[str, list[MotionSequence]]:
         return {"train": [], "val": [], "test": list(seqs)}
     out: dict[str, list] = {"train": [], "val": [], "test": []}
     for s, f in zip(seqs, files):
-        key = "test" if (f.stem in test or s.subject in test) else "val" if (f.stem in val or s.subject in val) else "train"
+        in_test, in_val = f.stem in test or s.subject in test, f.stem in val or s.subject in val
+        key = "test" if in_test else "val" if in_val else "train"
         out[key].append(s)
     return out
 
@@ -279,8 +275,6 @@ class ForecastDataModule(L.LightningDataModule):
         observed: dict | None = None,
     ):
         super().__init__()
-        from hriml.data.observed import observed_options
-
         self.cfg = dict(
             source=source, fps=fps, layout=layout, synthetic=dict(synthetic or {}), paths=list(paths or []),
             root=root, joint_map=joint_map, scale=scale, time_column=time_column, units=units, time_units=time_units,

@@ -112,7 +112,7 @@ class JointMap:
                     out.append(name)
         return out
 
-    def with_scale(self, scale: float) -> "JointMap":
+    def with_scale(self, scale: float) -> JointMap:
         """The same map with another unit scale (metres per file unit)."""
         return JointMap(self.name, self.joints, scale, self.root_offset, self.description, self.signature)
 

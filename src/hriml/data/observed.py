@@ -42,6 +42,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from hriml.data.sequence import MotionSequence
+from hriml.data.worker import person_in_front
+from hriml.sensing import DepthNoise, DetectorModel, ThermalDepthRig
 from hriml.skeleton import get_layout
 
 __all__ = ["DEFAULT_RIG", "DEFAULT_SPLITS", "DEFAULT_DISTANCE_M", "observe_sequence", "observe_splits",
@@ -194,8 +196,6 @@ def observed_options(opts) -> dict:
 def _rig_config(rig_cfg, what: str = "rig_cfg") -> dict:
     """Check the keys of a scenario-style ``rig:`` block; return it with plain dicts. A key left out takes the
     default of ``ThermalDepthRig`` / ``DetectorModel`` / ``DepthNoise`` (the same values as :data:`DEFAULT_RIG`)."""
-    from hriml.sensing import DepthNoise, DetectorModel
-
     if not isinstance(rig_cfg, Mapping):
         raise ValueError(f"{what}: expected a mapping with keys {list(_RIG_KEYS)}, got {rig_cfg!r}")
     unknown = [k for k in rig_cfg if k not in _RIG_KEYS]
@@ -215,13 +215,12 @@ def _rig_config(rig_cfg, what: str = "rig_cfg") -> dict:
 
 
 def _build_rig(layout: str, rig_cfg: dict, seed: int):
-    from hriml.sensing import DepthNoise, DetectorModel, ThermalDepthRig
-
     det = rig_cfg["detector"]
     det = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in det.items()}
     try:
         rig = ThermalDepthRig(layout=layout, detector=DetectorModel(**det),
-                              depth_noise=DepthNoise(**rig_cfg["depth_noise"]), mapping=rig_cfg["mapping"], seed=seed)
+                              depth_noise=DepthNoise(**rig_cfg["depth_noise"]), mapping=rig_cfg["mapping"], seed=seed,
+                              calibration_motion=person_in_front)
     except (TypeError, ValueError) as e:
         raise ValueError(f"rig: {e}") from None
     rig.calibrate()  # once per rig: the seed's calibration, from the rig's own seed

@@ -233,42 +233,50 @@ def make_office_scene(
 
     ``fps`` is the ground-truth rate (50 Hz: finer than every detector, which interpolate it).
     """
+    spots, kinds = _check_office_args(n_people, duration_s, fps)
+    rng = _rng(seed)
+    n = int(round(duration_s * fps)) + 1
+    t = np.arange(n) / fps
+    plan, walks, sits = _plan_people(n_people, duration_s, rng, spots, kinds)
+    pos, vel, posture = _follow_plans(plan, t)
+    robot_pose = _robot_patrol(t, rng) if robot else np.tile([OFFICE_SIZE[0] / 2, OFFICE_SIZE[1] / 2, 0.0], (n, 1))
+    return OfficeScene(t=t, positions=pos, velocities=vel, posture=posture, present=posture >= 0,
+                       robot_pose=robot_pose, clutter=_CLUTTER.copy(), fps=float(fps), pois=_office_pois(), walks=walks,
+                       sits=sits, meta=_office_meta(seed, robot))
+
+
+def _check_office_args(n_people, duration_s, fps) -> tuple[np.ndarray, list[str]]:
+    """Refuse bad arguments; the exclusive points of interest ``(S, 2)`` (desk seats, kitchen spots, printer)
+    and their kinds."""
     if isinstance(n_people, bool) or not isinstance(n_people, (int, np.integer)) or n_people < 1:
         raise ValueError(f"n_people must be an integer >= 1, got {n_people!r}")
     _check_positive("duration_s", float(duration_s))
     _check_positive("fps", float(fps))
-    seats, kitchen, doors, printer = _DESK_SEATS, _KITCHEN, _DOORS, _PRINTER
-    spots = np.concatenate([seats, kitchen, printer])  # exclusive points of interest
-    kinds = ["desk"] * len(seats) + ["kitchen"] * len(kitchen) + ["printer"] * len(printer)
+    spots = np.concatenate([_DESK_SEATS, _KITCHEN, _PRINTER])  # exclusive points of interest
+    kinds = ["desk"] * len(_DESK_SEATS) + ["kitchen"] * len(_KITCHEN) + ["printer"] * len(_PRINTER)
     if n_people > len(spots):
         raise ValueError(f"n_people must be at most {len(spots)} (points of interest), got {n_people}")
-    rng = _rng(seed)
-    n = int(round(duration_s * fps)) + 1
-    t = np.arange(n) / fps
-    pos = np.full((n_people, n, 2), np.nan)
-    vel = np.full((n_people, n, 2), np.nan)
-    posture = np.full((n_people, n), -1, dtype=np.int8)
+    return spots, kinds
+
+
+def _plan_people(n_people: int, duration_s: float, rng: np.random.Generator, spots: np.ndarray,
+                 kinds: list[str]) -> tuple[list[list[tuple]], list[dict], list[dict]]:
+    """Every person's plan, the walks and the seated spells, event-driven: each person alternates dwell -> walk ->
+    dwell, the one free first moves next, and a destination is reserved on departure.
+
+    A plan entry: ``("dwell", t0, t1, xy, posture)`` | ``("walk", t0, t1, a, b, v_cruise, ramp, step_len, sway,
+    phase)`` | ``("away", t0, t1)``.
+    """
+    start = rng.choice(len(spots), n_people, replace=False)
+    reserved = {int(s) for s in start}
+    plan: list[list[tuple]] = [[] for _ in range(n_people)]
     walks: list[dict] = []
     sits: list[dict] = []
-
-    # Event-driven plan: each person alternates dwell -> walk -> dwell; targets are reserved on departure.
-    start = rng.choice(len(spots), n_people, replace=False)
-    reserved = set(int(s) for s in start)
-    # A plan entry: ("dwell", t0, t1, xy, posture) | ("walk", t0, t1, a, b, v_cruise, step_len, sway) |
-    # ("away", t0, t1)
-    plan: list[list[tuple]] = [[] for _ in range(n_people)]
     cur_xy = [spots[s].copy() for s in start]
     cur_spot: list[int | None] = [int(s) for s in start]
     t_free = np.zeros(n_people)
-    for p in range(n_people):  # initial dwell: seated at a desk or standing
-        if kinds[start[p]] == "desk" and rng.random() < P_SIT_AT_DESK:
-            d, post = rng.uniform(0.2, 1.0) * rng.uniform(*SIT_S), SITTING
-        else:
-            d, post = rng.uniform(0.2, 1.0) * rng.uniform(*STAND_S), STANDING
-        plan[p].append(("dwell", 0.0, d, cur_xy[p].copy(), post))
-        if post == SITTING:
-            sits.append({"person": p, "t0": 0.0, "t1": d})
-        t_free[p] = d
+    for p in range(n_people):
+        t_free[p] = _initial_dwell(p, kinds[start[p]], cur_xy[p], rng, plan[p], sits)
     while True:
         p = int(np.argmin(t_free))
         t0 = float(t_free[p])
@@ -276,43 +284,84 @@ def make_office_scene(
             break
         if cur_spot[p] is not None:
             reserved.discard(cur_spot[p])
-        # choose a destination: an exclusive spot that is free, or a door (never reserved)
-        a = cur_xy[p]
-        free = [s for s in range(len(spots)) if s not in reserved and np.linalg.norm(spots[s] - a) >= MIN_WALK_M]
-        far_doors = [d for d in range(len(doors)) if np.linalg.norm(doors[d] - a) >= MIN_WALK_M]
-        c = int(rng.integers(len(free) + len(far_doors)))
-        if c < len(free):
-            dst_spot, b, kind = free[c], spots[free[c]], kinds[free[c]]
-            reserved.add(dst_spot)
-        else:
-            dst_spot, b, kind = None, doors[far_doors[c - len(free)]], "door"
-        length = float(np.linalg.norm(b - a))
-        v_mean = rng.uniform(*WALK_MEAN_SPEED)
-        dur = length / v_mean
-        ramp = min(WALK_RAMP_S, 0.25 * dur)  # cruise speed at most 1.33 x the walk's mean
-        v_cruise = length / (dur - ramp)
-        step_len = rng.uniform(*STEP_LENGTH_M)
-        sway = rng.uniform(*SWAY_AMPLITUDE_M)
-        phase = rng.uniform(0, 2 * np.pi)
-        plan[p].append(("walk", t0, t0 + dur, a.copy(), b.copy(), v_cruise, ramp, step_len, sway, phase))
-        walks.append({"person": p, "t0": t0, "t1": t0 + dur, "length": length, "mean_speed": length / dur,
-                      "to": kind, "from_xy": a.copy(), "to_xy": b.copy()})
-        t1 = t0 + dur
+        dst_spot, b, kind = _choose_destination(cur_xy[p], spots, kinds, reserved, rng)
+        t1 = _plan_walk(p, t0, cur_xy[p], b, kind, rng, plan[p], walks)
         cur_xy[p], cur_spot[p] = b.copy(), dst_spot
-        if kind == "desk" and rng.random() < P_SIT_AT_DESK:
-            d = rng.uniform(*SIT_S)
-            plan[p].append(("dwell", t1, t1 + d, b.copy(), SITTING))
-            if t1 < duration_s:
-                sits.append({"person": p, "t0": t1, "t1": min(t1 + d, duration_s)})
-        elif kind == "door" and rng.random() < P_LEAVE_AT_DOOR:
-            d = rng.uniform(*AWAY_S)
-            plan[p].append(("away", t1, t1 + d))
-            cur_xy[p] = doors[int(rng.integers(len(doors)))].copy()  # re-enter at a random door
-        else:
-            d = rng.uniform(*STAND_S)
-            plan[p].append(("dwell", t1, t1 + d, b.copy(), STANDING))
-        t_free[p] = t1 + d
+        t_free[p], reentry = _plan_arrival(p, t1, b, kind, duration_s, rng, plan[p], sits)
+        if reentry is not None:
+            cur_xy[p] = reentry
+    return plan, walks, sits
 
+
+def _initial_dwell(p: int, kind: str, xy: np.ndarray, rng: np.random.Generator, plan: list, sits: list) -> float:
+    """Person ``p``'s first dwell at its start spot from t = 0 (seated at a desk, or standing); its end time."""
+    if kind == "desk" and rng.random() < P_SIT_AT_DESK:
+        d, post = rng.uniform(0.2, 1.0) * rng.uniform(*SIT_S), SITTING
+    else:
+        d, post = rng.uniform(0.2, 1.0) * rng.uniform(*STAND_S), STANDING
+    plan.append(("dwell", 0.0, d, xy.copy(), post))
+    if post == SITTING:
+        sits.append({"person": p, "t0": 0.0, "t1": d})
+    return d
+
+
+def _choose_destination(a: np.ndarray, spots: np.ndarray, kinds: list[str], reserved: set,
+                        rng: np.random.Generator) -> tuple[int | None, np.ndarray, str]:
+    """``(spot or None, xy, kind)``: a free exclusive spot (then reserved) or a door (never reserved), at least
+    ``MIN_WALK_M`` from ``a``."""
+    free = [s for s in range(len(spots)) if s not in reserved and np.linalg.norm(spots[s] - a) >= MIN_WALK_M]
+    far_doors = [d for d in range(len(_DOORS)) if np.linalg.norm(_DOORS[d] - a) >= MIN_WALK_M]
+    c = int(rng.integers(len(free) + len(far_doors)))
+    if c < len(free):
+        reserved.add(free[c])
+        return free[c], spots[free[c]], kinds[free[c]]
+    return None, _DOORS[far_doors[c - len(free)]], "door"
+
+
+def _plan_walk(p: int, t0: float, a: np.ndarray, b: np.ndarray, kind: str, rng: np.random.Generator, plan: list,
+               walks: list) -> float:
+    """Append person ``p``'s straight walk from ``a`` to ``b`` starting at ``t0`` (speed, ramps, gait sway drawn
+    here) to its plan and to ``walks``; its end time."""
+    length = float(np.linalg.norm(b - a))
+    v_mean = rng.uniform(*WALK_MEAN_SPEED)
+    dur = length / v_mean
+    ramp = min(WALK_RAMP_S, 0.25 * dur)  # cruise speed at most 1.33 x the walk's mean
+    v_cruise = length / (dur - ramp)
+    step_len = rng.uniform(*STEP_LENGTH_M)
+    sway = rng.uniform(*SWAY_AMPLITUDE_M)
+    phase = rng.uniform(0, 2 * np.pi)
+    plan.append(("walk", t0, t0 + dur, a.copy(), b.copy(), v_cruise, ramp, step_len, sway, phase))
+    walks.append({"person": p, "t0": t0, "t1": t0 + dur, "length": length, "mean_speed": length / dur,
+                  "to": kind, "from_xy": a.copy(), "to_xy": b.copy()})
+    return t0 + dur
+
+
+def _plan_arrival(p: int, t1: float, b: np.ndarray, kind: str, duration_s: float, rng: np.random.Generator,
+                  plan: list, sits: list) -> tuple[float, np.ndarray | None]:
+    """Append what person ``p`` does on reaching ``b`` (a ``kind``) at ``t1``: sit at a desk, leave through a door,
+    or stand; ``(free again at, the door it re-enters by, or None)``."""
+    if kind == "desk" and rng.random() < P_SIT_AT_DESK:
+        d = rng.uniform(*SIT_S)
+        plan.append(("dwell", t1, t1 + d, b.copy(), SITTING))
+        if t1 < duration_s:
+            sits.append({"person": p, "t0": t1, "t1": min(t1 + d, duration_s)})
+        return t1 + d, None
+    if kind == "door" and rng.random() < P_LEAVE_AT_DOOR:
+        d = rng.uniform(*AWAY_S)
+        plan.append(("away", t1, t1 + d))
+        return t1 + d, _DOORS[int(rng.integers(len(_DOORS)))].copy()  # re-enter at a random door
+    d = rng.uniform(*STAND_S)
+    plan.append(("dwell", t1, t1 + d, b.copy(), STANDING))
+    return t1 + d, None
+
+
+def _follow_plans(plan: list[list[tuple]], t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions ``(P, T, 2)``, velocities ``(P, T, 2)`` (NaN where absent) and postures ``(P, T)`` (-1 where
+    absent) of the people following their plans at the frame times ``t``."""
+    n_people, n = len(plan), len(t)
+    pos = np.full((n_people, n, 2), np.nan)
+    vel = np.full((n_people, n, 2), np.nan)
+    posture = np.full((n_people, n), -1, dtype=np.int8)
     for p in range(n_people):
         for entry in plan[p]:
             kind, t0, t1 = entry[0], entry[1], entry[2]
@@ -326,22 +375,37 @@ def make_office_scene(
             elif kind == "away":
                 posture[p, m] = -1  # positions stay NaN
             else:
-                a, b, v_cruise, ramp, step_len, sway, phase = entry[3:]
-                length = float(np.linalg.norm(b - a))
-                u = (b - a) / length
-                nrm = np.array([-u[1], u[0]])
-                s, speed, accel = _smooth_walk(t[m], t0, length, v_cruise, ramp)
-                # gait sway: phase advances with distance walked; one lateral cycle per stride (2 steps);
-                # its amplitude follows the speed (no sway at rest)
-                ph = phase + 2 * np.pi * s / (2 * step_len)
-                lat = sway * np.sin(ph) * (speed / v_cruise)
-                dlat = sway * (np.cos(ph) * np.pi * speed / step_len * speed + np.sin(ph) * accel) / v_cruise
-                pos[p, m] = a + s[:, None] * u + lat[:, None] * nrm
-                vel[p, m] = speed[:, None] * u + dlat[:, None] * nrm
+                pos[p, m], vel[p, m] = _walk_motion(entry, t[m])
                 posture[p, m] = WALKING
-    present = posture >= 0
-    robot_pose = _robot_patrol(t, rng) if robot else np.tile([OFFICE_SIZE[0] / 2, OFFICE_SIZE[1] / 2, 0.0], (n, 1))
-    meta = {
+    return pos, vel, posture
+
+
+def _walk_motion(entry: tuple, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity ``(len(t), 2)`` along a plan's ``"walk"`` entry: the smooth-walk arc length along the
+    straight line plus the lateral gait sway."""
+    t0 = entry[1]
+    a, b, v_cruise, ramp, step_len, sway, phase = entry[3:]
+    length = float(np.linalg.norm(b - a))
+    u = (b - a) / length
+    nrm = np.array([-u[1], u[0]])
+    s, speed, accel = _smooth_walk(t, t0, length, v_cruise, ramp)
+    # gait sway: phase advances with distance walked; one lateral cycle per stride (2 steps);
+    # its amplitude follows the speed (no sway at rest)
+    ph = phase + 2 * np.pi * s / (2 * step_len)
+    lat = sway * np.sin(ph) * (speed / v_cruise)
+    dlat = sway * (np.cos(ph) * np.pi * speed / step_len * speed + np.sin(ph) * accel) / v_cruise
+    return a + s[:, None] * u + lat[:, None] * nrm, speed[:, None] * u + dlat[:, None] * nrm
+
+
+def _office_pois() -> dict:
+    """The points of interest by kind, and the robot's waypoints."""
+    return {"desk": _DESK_SEATS.copy(), "kitchen": _KITCHEN.copy(), "door": _DOORS.copy(), "printer": _PRINTER.copy(),
+            "robot_waypoints": _ROBOT_LOOP.copy()}
+
+
+def _office_meta(seed, robot: bool) -> dict:
+    """The generator's parameters (``OfficeScene.meta``)."""
+    return {
         "seed": seed if not isinstance(seed, np.random.Generator) else "generator",
         "office_size_m": OFFICE_SIZE,
         "walk_mean_speed_mps": WALK_MEAN_SPEED,
@@ -356,11 +420,6 @@ def make_office_scene(
         "robot_speed_mps": ROBOT_SPEED if robot else (0.0, 0.0),
         "robot_turn_rate_rps": ROBOT_TURN_RATE,
     }
-    pois = {"desk": seats.copy(), "kitchen": kitchen.copy(), "door": doors.copy(), "printer": printer.copy(),
-            "robot_waypoints": _ROBOT_LOOP.copy()}
-    return OfficeScene(t=t, positions=pos, velocities=vel, posture=posture, present=present,
-                       robot_pose=robot_pose, clutter=_CLUTTER.copy(), fps=float(fps), pois=pois, walks=walks,
-                       sits=sits, meta=meta)
 
 
 def _robot_patrol(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:

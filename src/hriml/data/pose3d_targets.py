@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hriml.skeleton import get_layout
+
 __all__ = ["encode_targets", "readout_groups", "ROOT", "LIMBS_PANOPTIC15"]
 
 ROOT = "neck"
@@ -31,8 +33,6 @@ LIMBS_PANOPTIC15 = (("l_shoulder", "l_elbow", "l_wrist"), ("r_shoulder", "r_elbo
 
 def readout_groups(layout: str = "PANOPTIC15") -> list[list[int]]:
     """For each joint j, the joints whose 3D positions are written around j's pixel (see the module doc)."""
-    from hriml.skeleton import get_layout
-
     lay = get_layout(layout)
     groups = [[j] for j in range(lay.n_joints)]
     for limb in LIMBS_PANOPTIC15:

@@ -14,7 +14,7 @@ the batches it has *yielded*, one ahead of the batches trained on when Lightning
 
 from __future__ import annotations
 
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler

@@ -59,7 +59,7 @@ class MotionSequence:
     def times(self) -> np.ndarray:
         return np.arange(len(self), dtype=np.float64) / self.fps
 
-    def to_layout(self, layout: str) -> "MotionSequence":
+    def to_layout(self, layout: str) -> MotionSequence:
         """The same motion in another layout (joints mapped by name, see ``skeleton.convert_layout``)."""
         dst = get_layout(layout).name
         if dst == self.layout:
@@ -89,7 +89,8 @@ def resample(seq: MotionSequence, fps: float, start_s: float = 0.0) -> MotionSeq
     if abs(fps - seq.fps) < 1e-9 and start_s == 0:
         return seq
     n_out = check_output_frames(
-        np.floor((seq.duration - start_s) * fps + 1e-9) + 1, len(seq), f"resample({seq.source or 'sequence'!r}, fps={fps:g})",
+        np.floor((seq.duration - start_s) * fps + 1e-9) + 1, len(seq),
+        f"resample({seq.source or 'sequence'!r}, fps={fps:g})",
         f"the input is {len(seq)} frames at {seq.fps:g} FPS ({seq.duration:.3g} s): check its frame rate",
     )
     t_out = start_s + np.arange(n_out) / fps

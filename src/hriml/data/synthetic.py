@@ -43,16 +43,14 @@ repeated, else ``"session"``; ``meta["task_per_frame"]`` holds per-frame indices
 each subject through shuffled rounds of all tasks so every subject does every task; sequence ``j`` of
 subject ``i`` draws from ``SeedSequence([seed, i, j])``, so a data set is a pure function of its seed.
 
-Regenerate the statistics next to the data with ``python -m hriml.data.synthetic --out data/synthetic``.
+Regenerate the statistics next to the data with ``hriml-bench synthetic-stats --out data/synthetic``.
 """
 
 from __future__ import annotations
 
-import argparse
-import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -394,7 +392,7 @@ class _Track:
             return self.t[-1]
         return self.move(value, start, dur)
 
-    def copy(self) -> "_Track":
+    def copy(self) -> _Track:
         c = _Track(self.v[0])
         c.t, c.v = list(self.t), list(self.v)
         return c
@@ -1271,7 +1269,7 @@ def write_statistics(path_dir, seed: int = 0) -> None:
     wide.insert(0, "stature", subj["stature_m"] * 100)
     wide["max std (nm)"] = (seg.groupby("subject")["std_m"].max() * 1e9).round().astype(int)
     n_frames = sum(len(s) for s in seqs)
-    cmd = f"python -m hriml.data.synthetic --out {path_dir} --seed {seed}"
+    cmd = f"hriml-bench synthetic-stats --out {path_dir} --seed {seed}"
     md = [
         "# Synthetic INHARD-like data set: statistics",
         "",
@@ -1303,16 +1301,3 @@ def write_statistics(path_dir, seed: int = 0) -> None:
     ]
     atomic_write_text(out / "stats.md", "\n".join(md))
 
-
-def main(argv: Sequence[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m hriml.data.synthetic", description=__doc__.split("\n")[0])
-    p.add_argument("--out", default="data/synthetic", help="folder for stats.md and the CSV files")
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args(argv)
-    t0 = time.perf_counter()
-    write_statistics(args.out, seed=args.seed)
-    print(f"wrote statistics of the default synthetic data set to {args.out} in {time.perf_counter() - t0:.1f} s")
-
-
-if __name__ == "__main__":
-    main()

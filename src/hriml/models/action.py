@@ -60,7 +60,8 @@ class ActionClassifier(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Features ``(N, 3 J)`` -> logits ``(N, n_classes)``."""
         if x.ndim != 2 or x.shape[1] != self.n_features:
-            raise ValueError(f"ActionClassifier.forward: expected features (N, {self.n_features}), got {tuple(x.shape)}")
+            raise ValueError(f"ActionClassifier.forward: expected features (N, {self.n_features}), "
+                             f"got {tuple(x.shape)}")
         return self.net(x)
 
     @torch.no_grad()

@@ -12,15 +12,11 @@ torch so it exports to ONNX as one graph.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
+import numpy as np
 import torch
 from torch import nn
 
 from hriml.skeleton import get_layout
-
-if TYPE_CHECKING:  # annotations only
-    import numpy as np
 
 __all__ = ["PoseForecaster", "canonical_frame"]
 
@@ -91,7 +87,8 @@ class PoseForecaster(nn.Module):
                 f"{what}: expected shape (B, T, {self.n_joints}, 3) for layout {self.layout}, got {tuple(past.shape)}"
             )
         if past.shape[1] < min_frames:
-            raise ValueError(f"{what}: window of {past.shape[1]} frames is shorter than the model's input of {min_frames}")
+            raise ValueError(f"{what}: window of {past.shape[1]} frames is shorter than the model's input of "
+                             f"{min_frames}")
         if not torch.isfinite(past).all():
             raise ValueError(f"{what}: contains NaN/inf joints; the forecaster needs complete poses (fill gaps first)")
 
@@ -102,8 +99,6 @@ class PoseForecaster(nn.Module):
         Checks the layout, the window length (at least the ``t_in`` frames the model was trained on; the
         last ``t_in`` are used) and that no joint is missing, each with a clear ``ValueError``.
         """
-        import numpy as np
-
         arr = np.asarray(past, dtype=np.float32)
         single = arr.ndim == 3
         x = torch.from_numpy(arr[None] if single else arr)

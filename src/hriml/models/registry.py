@@ -62,7 +62,8 @@ def build_forecast_net(spec: dict, what: str = "model.net", **extra) -> nn.Modul
     target = spec["_target_"]
     if target not in FORECAST_NETS:
         raise ValueError(f"{what}._target_={target!r}: not a forecasting network hriml builds; expected one of "
-                         f"{sorted(FORECAST_NETS)} (register your own with hriml.models.registry.register_forecast_net)")
+                         f"{sorted(FORECAST_NETS)} "
+                         "(register your own with hriml.models.registry.register_forecast_net)")
     kwargs = {k: v for k, v in spec.items() if not k.startswith("_")}
     bad = sorted(k for k, v in kwargs.items() if not _plain(v))
     if bad or set(spec) - set(kwargs) - {"_target_", "_convert_"}:

@@ -130,7 +130,8 @@ class SiMLPe(nn.Module):
             raise ValueError(f"SiMLPe: norm_axis must be 'spatial' or 'temporal', got {norm_axis!r}")
         self.n_features, self.t_out, self.t_in = int(n_features), int(t_out), int(t_in)
         if linear_history and not 2 <= linear_history <= t_in:
-            raise ValueError(f"SiMLPe: linear_history must be 0 (off) or 2..t_in = {t_in} frames, got {linear_history!r}")
+            raise ValueError(f"SiMLPe: linear_history must be 0 (off) or 2..t_in = {t_in} frames, "
+                             f"got {linear_history!r}")
         self.n_blocks, self.norm_axis, self.hidden_dim = int(n_blocks), norm_axis, int(hidden_dim)
         self.linear_history = int(linear_history)
         # the linear forecast the MLP corrects (zero-initialised: the last pose, until it is ridge-fitted)

@@ -29,7 +29,7 @@ on one frame: CNN -> priority-redundancy association -> action recognition -> sk
    joints (camera frame) -> an id per person, stable over frames.
 5. Operator identification (§3.4): a person whose tracker id is seen in T-Pose becomes an operator while fewer
    than ``n_operators`` (preset) are known; the T-pose counts once, an operator stays one. The rule is
-   :func:`hriml.training.action_module.identify_operators`, applied frame by frame: the known operators enter
+   :func:`hriml.perception.operators.identify_operators`, applied frame by frame: the known operators enter
    as a first frame of T-poses, then the current frame (the same result as scanning the whole history).
    Its time is part of ``tracker``.
 
@@ -48,8 +48,12 @@ from pathlib import Path
 
 import numpy as np
 
+from hriml.data.actions import ACTIONS
+from hriml.data.pose3d_targets import encode_targets
+from hriml.perception.operators import identify_operators, load_action_classifier
 from hriml.perception.pose3d_inference import associate
 from hriml.perception.skeleton_tracker import SkeletonTracker
+from hriml.skeleton import PANOPTIC15
 
 __all__ = ["PerceptionChain", "ChainResult", "STAGES", "MAPS"]
 
@@ -81,14 +85,12 @@ class ChainResult:
 
     @property
     def action_names(self) -> list[str | None]:
-        from hriml.data.actions import ACTIONS
-
         return [ACTIONS[a] if 0 <= a < len(ACTIONS) else None for a in self.actions.tolist()]
 
 
 class _OrtCNN:
     def __init__(self, path: Path, threads: int | None):
-        import onnxruntime as ort
+        import onnxruntime as ort  # the ONNX path only: a chain on a Pose3DNet or the oracle runs without it
 
         so = ort.SessionOptions()
         if threads:
@@ -114,7 +116,7 @@ class _TorchCNN:
         self.channels = int(net.backbone.stem[0].in_channels)
 
     def __call__(self, image: np.ndarray):
-        import torch
+        import torch  # the PyTorch path only: the ONNX chain and the oracle run without torch
 
         with torch.no_grad():
             o = self.net.predict(torch.from_numpy(image[None]))
@@ -160,8 +162,6 @@ class PerceptionChain:
             raise ValueError("PerceptionChain: maps='cnn' needs a cnn (an .onnx path or a Pose3DNet); "
                              "or use maps='ground_truth' (the oracle)")
         if isinstance(action, (str, Path)):
-            from hriml.training.action_module import load_action_classifier
-
             action = load_action_classifier(action)
         if action is not None and not callable(getattr(action, "predict", None)):
             raise ValueError(f"PerceptionChain: action must be a .pt path or have predict(), got "
@@ -178,8 +178,6 @@ class PerceptionChain:
         if max_bone_m is not None and not max_bone_m > 0:
             raise ValueError(f"PerceptionChain: max_bone_m must be a positive length (m) or None, got {max_bone_m!r}")
         self.max_bone_m = None if max_bone_m is None else float(max_bone_m)
-        from hriml.skeleton import PANOPTIC15
-
         self._parents = PANOPTIC15.parents  # parents precede their children (topological order)
         self.operator_ids: set[int] = set()
 
@@ -202,8 +200,7 @@ class PerceptionChain:
         return np.ascontiguousarray(x), Km
 
     def _oracle_maps(self, truth, H: int, W: int):
-        from hriml.data.pose3d_targets import encode_targets
-        from hriml.models.pose3d import Pose3DNet, limbs_of
+        from hriml.models.pose3d import Pose3DNet, limbs_of  # pulls torch: the oracle's map grid, not its weights
 
         if truth is None or not all(k in truth for k in ("joints_2d", "joints_3d", "visible")):
             raise ValueError("PerceptionChain.step: maps='ground_truth' needs truth= the rendered frame (a dict "
@@ -269,8 +266,6 @@ class PerceptionChain:
     def _operators(self, ids: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """§3.4 on the tracker ids: ``identify_operators`` over (known operators, this frame); see the module doc."""
         if self.n_operators and len(self.operator_ids) < self.n_operators and self.action is not None:
-            from hriml.training.action_module import identify_operators
-
             frame = {int(i): int(a) for i, a in zip(ids.tolist(), actions.tolist()) if i >= 0}
             known = {i: "T-Pose" for i in sorted(self.operator_ids)}
             self.operator_ids = set(identify_operators([known, frame], self.n_operators))

@@ -50,7 +50,8 @@ fixed gate 3.035); associate with the detector's algorithm; update; delete track
   no chain starts a chain of its own; chains whose last detection is older than ``seq_time`` are dropped,
   and at most ``max_pending_chains`` are kept (fewest detections dropped first, then the oldest last
   detection, then the latest started; ``stats["chains_dropped"]``). A chain reaching ``seq_size``
-  detections (over a non-zero time span) becomes a track at the last position with velocity ``(last - first) / (t_last - t_first)`` and covariance
+  detections (over a non-zero time span) becomes a track at the last position with velocity
+  ``(last - first) / (t_last - t_first)`` and covariance
   ``diag(0.2^2, 1, 0.2^2, 1)`` (raised to the chain's own noise when ``init_from_chain_noise``, see
   :class:`TrackerConfig`). Chains mix detectors, so creation does not depend on one detector's rate.
   Differences from the C++, which otherwise we follow: within one message a chain is extended only by its

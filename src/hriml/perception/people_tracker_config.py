@@ -224,7 +224,7 @@ _SUB_KEYS = {
 
 def _to_plain(cfg: Any) -> Any:
     try:
-        from omegaconf import DictConfig, ListConfig, OmegaConf
+        from omegaconf import DictConfig, ListConfig, OmegaConf  # optional: the tracker runs without Hydra's configs
     except ImportError:  # pragma: no cover - omegaconf is a dependency
         return cfg
     if isinstance(cfg, (DictConfig, ListConfig)):

@@ -199,14 +199,14 @@ def associate(heatmaps: np.ndarray, pafs: np.ndarray, locmaps: np.ndarray, K: np
         if order == "depth":  # nearer people choose first, each its best free peak
             for qi in range(len(people)):
                 mine = sorted((t for t in cands if t[1] == qi), reverse=True)
-                for sc, _, k in mine:
+                for _score, _, k in mine:
                     if not taken[c][k]:
                         taken[c][k] = True
                         people[qi]["j2"][c], people[qi]["conf"][c] = peaks[c][k, :2], peaks[c][k, 2]
                         break
         else:  # OpenPose: all connections of this limb by PAF score
             used = set()
-            for sc, qi, k in sorted(cands, reverse=True):
+            for _score, qi, k in sorted(cands, reverse=True):
                 if qi in used or taken[c][k]:
                     continue
                 taken[c][k] = True

@@ -53,7 +53,8 @@ def correspondence_cost_matrix(
         raise ValueError(f"correspondence_cost_matrix: A, B must be (Ka, N, 3), (Kb, N, 3), got {A.shape}, {B.shape}")
     if wA.shape != A.shape[:2] or wB.shape != B.shape[:2]:
         raise ValueError(
-            f"correspondence_cost_matrix: alpha_A, alpha_B must be {A.shape[:2]}, {B.shape[:2]}, got {wA.shape}, {wB.shape}"
+            f"correspondence_cost_matrix: alpha_A, alpha_B must be {A.shape[:2]}, {B.shape[:2]}, "
+            f"got {wA.shape}, {wB.shape}"
         )
     return _cost_matrix(np.where(wA[..., None], A, 0.0), np.where(wB[..., None], B, 0.0), wA, wB)
 

@@ -62,9 +62,9 @@ import io
 import json
 import logging
 import warnings
+from collections.abc import Hashable, Iterable, Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Hashable, Iterable, Mapping
 
 import numpy as np
 from scipy.special import logsumexp
@@ -258,7 +258,7 @@ class QTCHMM:
         with repeats and trained emissions, EM tends to spend neighbouring hidden states on one symbol to
         model how long it lasts, and hidden state ``i`` then no longer stands for QTC state ``i - 1``.
         """
-        from hmmlearn.hmm import CategoricalHMM
+        from hmmlearn.hmm import CategoricalHMM  # training only: classifying needs no hmmlearn
 
         obs = [self.pad(c) for c in chains]
         if not obs:

@@ -31,8 +31,8 @@ from __future__ import annotations
 import io
 import json
 import warnings
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -64,7 +64,7 @@ def pad_chains(chains: Sequence, n_symbols: int = 4) -> tuple[np.ndarray, np.nda
 
 
 def _build_module(classifier: QTCClassifier, dtype: str):
-    import torch
+    import torch  # export only: the ONNX twin runs without torch
 
     class ForwardLogLikelihood(torch.nn.Module):
         """Stacked forward algorithm: ``(states (B, T), lengths (B,)) -> (B, n_models)``."""
@@ -123,9 +123,9 @@ def _parity_chains(classifier: QTCClassifier, rng: np.random.Generator) -> list[
 def export_classifier(classifier: QTCClassifier, path: str | Path, dtype: str = "float64",
                       seed: int = 0) -> Path:
     """Export ``classifier`` to one ONNX file; raise :class:`OnnxParityError` if ORT disagrees with NumPy."""
-    import onnx
-    import onnxruntime as ort
-    import torch
+    import onnx  # export only
+    import onnxruntime as ort  # optional: only where the ONNX twin runs
+    import torch  # export only: the ONNX twin runs without torch
 
     if dtype not in TOLERANCES:
         raise ValueError(f"QTC ONNX: dtype must be one of {sorted(TOLERANCES)}, got {dtype!r}")
@@ -188,7 +188,7 @@ class OnnxQTCClassifier:
     """ONNX Runtime twin of :class:`hriml.qsr.hmm.QTCClassifier` from a file of :func:`export_classifier`."""
 
     def __init__(self, path: str | Path):
-        import onnxruntime as ort
+        import onnxruntime as ort  # optional: only where the ONNX twin runs
 
         path = Path(path)
         if not path.is_file():

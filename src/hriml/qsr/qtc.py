@@ -28,18 +28,15 @@ Written by hand because the STRANDS QSR library (strands-project/strands_qsr_lib
 Python-2 era, not on PyPI) cannot be installed here; its ``qsr_qtc_*_simplified`` makers are the reference
 these semantics follow, and ``tests/test_qtc.py`` compares :func:`reference_trace` with its expected
 outputs (``tests/data/qtc_reference/``) line for line. Everything is vectorised in NumPy, including the
-insertion of intermediate states; ``python -m hriml.qsr.qtc --bench`` times 10,000-step chains.
+insertion of intermediate states; ``hriml-bench qtc`` (:mod:`hriml.bench.qtc`) times 10,000-step chains.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import numbers
-import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -302,76 +299,6 @@ def reference_trace(csv_path, qsr: str, options: dict) -> list[str]:
             rows.append((key, f"{o1},{o2}", f"{label},{o1},{o2},{{'{qsr}': '{state}'}}"))
     rows.sort(key=lambda r: (r[0], r[1]))
     return [r[2] for r in rows]
-
-
-def bench(steps: int = 10_000, repeats: int = 20, seed: int = 0) -> list[dict]:
-    """Median and best wall time of :func:`qtc_states` (validate + collapse on) per variant.
-
-    Two random walks with 5 cm steps, l following k at 0.5 to 2 m (so ``"qtcbc"`` switches), ``steps`` frames.
-    """
-    rng = np.random.default_rng(seed)
-    a = np.cumsum(rng.normal(0.0, 0.05, (steps, 2)), axis=0)
-    b = a + np.cumsum(rng.normal(0.0, 0.05, (steps, 2)), axis=0) * 0.3 + np.array([1.0, 0.0])
-    results = []
-    for variant in VARIANTS:
-        qtc_states(a, b, variant)  # warm-up
-        times = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            chain = qtc_states(a, b, variant)
-            times.append(time.perf_counter() - start)
-        results.append(
-            {
-                "variant": variant,
-                "steps": steps,
-                "states_out": len(chain),
-                "inserted": int(chain.inserted.sum()),
-                "median_ms": float(np.median(times) * 1e3),
-                "min_ms": float(np.min(times) * 1e3),
-            }
-        )
-    return results
-
-
-def _write_bench(results: list[dict], out_dir: Path) -> None:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cols = ["variant", "steps", "states_out", "inserted", "median_ms", "min_ms"]
-    with open(out_dir / "timing.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=cols)
-        writer.writeheader()
-        for r in results:
-            writer.writerow({c: (f"{r[c]:.3f}" if c.endswith("_ms") else r[c]) for c in cols})
-    lines = [
-        "| variant | frames | states out | inserted | median ms | best ms | under 50 ms |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | --- |",
-    ]
-    for r in results:
-        ok = "yes" if r["median_ms"] < 50 else "no"
-        lines.append(
-            f"| {r['variant']} | {r['steps']} | {r['states_out']} | {r['inserted']} | {r['median_ms']:.2f} "
-            f"| {r['min_ms']:.2f} | {ok} |"
-        )
-    (out_dir / "timing.md").write_text("\n".join(lines) + "\n")
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description="QTC state chains (hriml.qsr.qtc)")
-    parser.add_argument("--bench", action="store_true", help="time 10,000-step chains of each variant")
-    parser.add_argument("--steps", type=int, default=10_000)
-    parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument("--out", type=Path, default=Path("experiments/qtc"))
-    args = parser.parse_args(argv)
-    if not args.bench:
-        parser.print_help()
-        return
-    results = bench(args.steps, args.repeats)
-    _write_bench(results, args.out)
-    for r in results:
-        print(f"{r['variant']:6s} {r['steps']} frames -> {r['states_out']} states: median {r['median_ms']:.2f} ms")
-
-
-if __name__ == "__main__":
-    main()
 
 
 class OnlineQTC:

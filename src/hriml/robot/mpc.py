@@ -52,8 +52,8 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -155,7 +155,7 @@ class MPCSolution:
     penalty: np.ndarray = field(repr=False)
     relaxed: np.ndarray = field(repr=False)
     joint_converged: np.ndarray = field(repr=False)
-    _memory: "_LBFGSMemory | None" = field(default=None, repr=False)
+    _memory: _LBFGSMemory | None = field(default=None, repr=False)
 
 
 class SolverNotConverged(RuntimeError):
@@ -355,7 +355,7 @@ class JointMPC:
         done = np.zeros(M, dtype=bool)
         g_prev = np.full(M, np.inf)
         inner_total = outer = 0
-        for outer in range(1, cfg.max_outer + 1):
+        for outer in range(1, cfg.max_outer + 1):  # noqa: B007 (the count is reported after the loop)
             cc = c[:, None]
             yc = y / cc
             gamma = 0.95 / (self._Lf + c * self._LB)
@@ -406,7 +406,7 @@ class _LBFGSMemory:
         self.n = 0
         self.c = np.full(M, np.nan)
 
-    def copy(self) -> "_LBFGSMemory":
+    def copy(self) -> _LBFGSMemory:
         m = object.__new__(_LBFGSMemory)
         m.S, m.Y, m.rho, m.h0, m.c = self.S.copy(), self.Y.copy(), self.rho.copy(), self.h0.copy(), self.c.copy()
         m.head, m.n = self.head, self.n

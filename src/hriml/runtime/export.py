@@ -57,7 +57,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from hriml.data.synthetic import generate_sequence, make_subjects
 from hriml.files import atomic_path
+from hriml.models.seq2seq import count_parameters
 from hriml.runtime.predictor import (
     FORMAT_VERSION,
     META_PREFIX,
@@ -65,6 +67,7 @@ from hriml.runtime.predictor import (
     from_body_numpy,
     make_session_options,
 )
+from hriml.skeleton import convert_layout, get_layout
 
 __all__ = ["export_onnx", "ExportReport", "ParityError", "parity_poses", "default_export_path",
            "log_export_to_mlflow"]
@@ -197,7 +200,7 @@ def _declare_shape(model, output: str, dims: list) -> None:
 
 
 def _session(model_bytes: bytes, optimized_path: Path | None = None):
-    import onnxruntime as ort
+    import onnxruntime as ort  # heavy optional dependency: only parity and node counting run a session here
 
     so = make_session_options(1)  # small graphs: one thread is fastest and immune to a busy machine
     if optimized_path is not None:
@@ -208,7 +211,7 @@ def _session(model_bytes: bytes, optimized_path: Path | None = None):
 
 def _ort_nodes(model_bytes: bytes) -> int:
     """Node count of the graph ORT runs (after its optimisations), the per-operator overhead that matters."""
-    import onnx
+    import onnx  # heavy optional dependency: the runtime reads ONNX files without it
 
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "optimized.onnx"
@@ -243,9 +246,6 @@ def _make_step(session):
 
 @lru_cache(maxsize=8)
 def _session_poses(layout: str, fps: float, n_frames: int, seed: int) -> np.ndarray:
-    from hriml.data.synthetic import generate_sequence, make_subjects
-    from hriml.skeleton import convert_layout
-
     subject = make_subjects(1, seed=seed)[0]
     seq = generate_sequence(subject, np.random.default_rng(seed), duration_s=max(n_frames / fps, 1.0) + 1.0,
                             fps=fps)
@@ -283,8 +283,6 @@ def _sidecar(path: Path, role: str) -> Path:
 
 
 def _worst(diff: np.ndarray, layout: str) -> dict:
-    from hriml.skeleton import get_layout
-
     idx = np.unravel_index(int(np.argmax(diff)), diff.shape)
     where = {"sample": int(idx[0])}
     if diff.ndim == 4:  # (B, t_out, J, 3)
@@ -331,14 +329,47 @@ def export_onnx(ckpt: str | Path, out: str | Path | None = None, opset: int = 17
 
 
 def _export(ckpt, out, opset, tolerance, batch_sizes, lengths, log_to_mlflow, t0) -> ExportReport:
-    import onnx
-    import onnxruntime as ort
-
-    from hriml.models.seq2seq import count_parameters
-    from hriml.skeleton import get_layout
-    from hriml.training.checkpoint import load_forecast_module
-
+    """:func:`export_onnx` at one torch thread: check, build the graphs, run parity, stamp, write, report."""
     ckpt = Path(str(ckpt)).expanduser()
+    batch_sizes = _check_settings(tolerance, opset, batch_sizes)
+    src = _load(ckpt)
+    lengths = _check_lengths(lengths, src.fc.t_in)
+    out = _out_path(out, ckpt, src.name)
+    graphs = _graphs(src, opset)
+    models = _checked_models(graphs, src)
+    parity, beam_parity = _parity(src, graphs, lengths, batch_sizes, tolerance, out)
+    files = _files(out, src.gmm)
+    _stamp(models, _metadata(src, ckpt, files, opset, tolerance, parity, beam_parity), src, ckpt)
+    nodes = {role: len(m.graph.node) for role, m in models.items()}
+    nodes_ort = {role: _ort_nodes(b) for role, b in graphs.items()}
+    _write(files, models, out)
+    report = ExportReport(checkpoint=ckpt, path=out, files=files, model=src.name, output=src.output, opset=opset,
+                          tolerance=float(tolerance), parity=parity, beam_parity=beam_parity,
+                          beam_width=src.beam_width, nodes=nodes, nodes_ort=nodes_ort)
+    report.seconds = time.perf_counter() - t0
+    if log_to_mlflow:
+        report.mlflow_run_id = _log_to_mlflow(ckpt, report)
+    return report
+
+
+@dataclass
+class _Source:
+    """The checkpoint's forecaster (eval mode) and what the export reads of it."""
+
+    fc: nn.Module  # PoseForecaster
+    hp: dict  # the checkpoint's hyper-parameters
+    name: str
+    fps: float
+    gmm: bool  # a mixture model: beam sidecars
+    beam_width: int
+
+    @property
+    def output(self) -> str:
+        return "gmm" if self.gmm else "point"
+
+
+def _check_settings(tolerance, opset, batch_sizes) -> tuple[int, ...]:
+    """Refuse a bad tolerance, opset or batch sizes before any work; the batch sizes as integers."""
     if not (isinstance(tolerance, (int, float)) and tolerance >= 0 and np.isfinite(tolerance)):
         raise ValueError(f"tolerance must be a finite number >= 0 (metres), got {tolerance!r}")
     if int(opset) != opset or not 14 <= opset <= 20:
@@ -346,141 +377,201 @@ def _export(ckpt, out, opset, tolerance, batch_sizes, lengths, log_to_mlflow, t0
     batch_sizes = tuple(int(b) for b in batch_sizes)
     if not batch_sizes or min(batch_sizes) < 1:
         raise ValueError(f"batch_sizes must be positive integers, got {batch_sizes!r}")
+    return batch_sizes
+
+
+def _check_lengths(lengths, t_in: int) -> tuple[int, ...]:
+    """The parity input lengths (default ``(t_in, t_in + 7)``), refused unless positive integers."""
+    lengths = (t_in, t_in + 7) if lengths is None else tuple(int(t) for t in lengths)
+    if not lengths or min(lengths) < 1:
+        raise ValueError(f"lengths must be positive integers, got {lengths!r}")
+    return lengths
+
+
+def _load(ckpt: Path) -> _Source:
+    """The forecaster of the checkpoint ``ckpt`` (:func:`hriml.training.checkpoint.load_forecast_module`)."""
+    from hriml.training.checkpoint import load_forecast_module  # brings lightning (seconds): forecaster exports only
 
     module = load_forecast_module(ckpt)
     hp = dict(module.hparams)
     fc = module.forecaster.eval()
-    net = fc.net
-    name, layout, fps = str(hp.get("name") or ckpt.stem), fc.layout, float(hp["fps"])
-    t_in, t_out, J = fc.t_in, fc.t_out, fc.n_joints
-    gmm = getattr(net, "output", "point") == "gmm"
-    lengths = (t_in, t_in + 7) if lengths is None else tuple(int(t) for t in lengths)
-    if not lengths or min(lengths) < 1:
-        raise ValueError(f"lengths must be positive integers, got {lengths!r}")
+    gmm = getattr(fc.net, "output", "point") == "gmm"
+    beam_width = int(getattr(fc.net, "beam_width", 1) or 1) if gmm else 1
+    return _Source(fc, hp, str(hp.get("name") or ckpt.stem), float(hp["fps"]), gmm, beam_width)
 
+
+def _out_path(out, ckpt: Path, name: str) -> Path:
+    """The forecaster file: ``out`` (a folder gets ``<name>.onnx``) or :func:`default_export_path`, absolute."""
     out = default_export_path(ckpt, name) if out is None else Path(str(out)).expanduser()
     if out.is_dir():
         out = out / f"{name}.onnx"
     if out.suffix != ".onnx":
         raise ValueError(f"out={out}: the export file must end in .onnx")
-    out = out.resolve()
+    return out.resolve()
 
-    # --- graphs -----------------------------------------------------------------------------------------
-    example = torch.from_numpy(parity_poses(layout, fps, EXAMPLE_BATCH, t_in, seed=99))
+
+def _graphs(src: _Source, opset: int) -> dict[str, bytes]:
+    """The exported graphs by role: the forecaster, and for a mixture model the beam encoder and decoder step."""
+    fc = src.fc
+    example = torch.from_numpy(parity_poses(fc.layout, src.fps, EXAMPLE_BATCH, fc.t_in, seed=99))
     graphs: dict[str, bytes] = {
         "forecaster": _export_bytes(fc, (example,), ["past"], ["future"],
                                     {"past": {0: "batch", 1: "time"}, "future": {0: "batch"}}, opset)}
-    if gmm:
-        enc_mod = _BeamEncoder(fc)
-        enc_out = ["y0", "enc_states", "s0", "origin", "rot"] + (["keys"] if net.attention is not None else [])
-        rows = {0: "batch"}
-        enc_axes = {"past": {0: "batch", 1: "time"}, "y0": rows, "enc_states": {0: "batch", 1: "time"},
-                    "s0": {1: "batch"}, "origin": rows, "rot": rows, "keys": {0: "batch", 1: "time"}}
-        graphs["encoder"] = _export_bytes(enc_mod, (example,), ["past"], enc_out,
-                                          {k: v for k, v in enc_axes.items() if k in ["past", *enc_out]}, opset)
-        with torch.no_grad():
-            y0, enc_states, s0, *_rest = enc_mod(example)
-        keys = _rest[2] if len(_rest) == 3 else None
-        dec_in = ["y_prev", "s_prev", "enc_states"] + (["keys"] if keys is not None else [])
-        dec_args = (y0, s0, enc_states) + ((keys,) if keys is not None else ())
-        dec_axes = {"y_prev": {0: "rows"}, "s_prev": {1: "rows"}, "enc_states": {0: "rows", 1: "time"},
-                    "keys": {0: "rows", 1: "time"}, "logits": {0: "rows"}, "means": {0: "rows"},
-                    "log_scales": {0: "rows"}, "s": {1: "rows"}}
-        graphs["decoder_step"] = _export_bytes(_BeamDecoderStep(net), dec_args, dec_in,
-                                               ["logits", "means", "log_scales", "s"],
-                                               {k: v for k, v in dec_axes.items() if k in dec_in or k in
-                                                ("logits", "means", "log_scales", "s")}, opset)
+    if src.gmm:
+        graphs.update(_beam_graphs(fc, example, opset))
+    return graphs
+
+
+def _beam_graphs(fc, example, opset: int) -> dict[str, bytes]:
+    """The beam sidecars of a mixture forecaster: ``encoder`` and ``decoder_step`` (module docstring)."""
+    net = fc.net
+    enc_mod = _BeamEncoder(fc)
+    enc_out = ["y0", "enc_states", "s0", "origin", "rot"] + (["keys"] if net.attention is not None else [])
+    rows = {0: "batch"}
+    enc_axes = {"past": {0: "batch", 1: "time"}, "y0": rows, "enc_states": {0: "batch", 1: "time"},
+                "s0": {1: "batch"}, "origin": rows, "rot": rows, "keys": {0: "batch", 1: "time"}}
+    graphs = {"encoder": _export_bytes(enc_mod, (example,), ["past"], enc_out,
+                                       {k: v for k, v in enc_axes.items() if k in ["past", *enc_out]}, opset)}
+    with torch.no_grad():
+        y0, enc_states, s0, *_rest = enc_mod(example)
+    keys = _rest[2] if len(_rest) == 3 else None
+    dec_in = ["y_prev", "s_prev", "enc_states"] + (["keys"] if keys is not None else [])
+    dec_args = (y0, s0, enc_states) + ((keys,) if keys is not None else ())
+    dec_axes = {"y_prev": {0: "rows"}, "s_prev": {1: "rows"}, "enc_states": {0: "rows", 1: "time"},
+                "keys": {0: "rows", 1: "time"}, "logits": {0: "rows"}, "means": {0: "rows"},
+                "log_scales": {0: "rows"}, "s": {1: "rows"}}
+    graphs["decoder_step"] = _export_bytes(_BeamDecoderStep(net), dec_args, dec_in,
+                                           ["logits", "means", "log_scales", "s"],
+                                           {k: v for k, v in dec_axes.items() if k in dec_in or k in
+                                            ("logits", "means", "log_scales", "s")}, opset)
+    return graphs
+
+
+def _checked_models(graphs: dict[str, bytes], src: _Source) -> dict:
+    """The graphs as ONNX models, the forecaster's output shape declared (its bytes in ``graphs`` updated), every
+    model through the ONNX checker."""
+    import onnx  # heavy optional dependency: the runtime reads ONNX files without it
+
     models = {role: onnx.load_from_string(b) for role, b in graphs.items()}
     # the tracer cannot see through PoseForecaster's reshape(b, -1, j, 3): declare future (batch, t_out, J, 3)
-    _declare_shape(models["forecaster"], "future", ["batch", t_out, J, 3])
+    _declare_shape(models["forecaster"], "future", ["batch", src.fc.t_out, src.fc.n_joints, 3])
     graphs["forecaster"] = models["forecaster"].SerializeToString()
-    for role, m in models.items():
+    for m in models.values():
         onnx.checker.check_model(m)
+    return models
 
-    # --- parity -----------------------------------------------------------------------------------------
+
+def _parity(src: _Source, graphs: dict[str, bytes], lengths, batch_sizes, tolerance: float,
+            out: Path) -> tuple[dict[tuple[int, int], float], dict[tuple[int, int], float]]:
+    """ORT against PyTorch at every ``(B, T)``: ``(forecaster, beam)`` max abs differences (m); beyond
+    ``tolerance`` a :class:`ParityError` naming the worst one."""
     sessions = {role: _session(b) for role, b in graphs.items()}
-    beam_width = int(getattr(net, "beam_width", 1) or 1) if gmm else 1
     parity: dict[tuple[int, int], float] = {}
     beam_parity: dict[tuple[int, int], float] = {}
     worst = (-1.0, {})
     for T in lengths:
         for B in batch_sizes:
-            x = parity_poses(layout, fps, B, T, seed=T)
-            with torch.no_grad():
-                ref = fc(torch.from_numpy(x)).numpy()
-            got = _run_forecast(sessions["forecaster"], x)
-            _finite_or_raise(got, f"ONNX Runtime forecast at batch {B}, T {T}")
-            if got.shape != ref.shape:
-                raise ParityError(f"parity check failed: ORT output shape {got.shape} != PyTorch {ref.shape} at "
-                                  f"batch {B}, T {T}; no file written", float("inf"), {"batch": B, "T": T})
-            diff = np.abs(got.astype(np.float64) - ref)
+            x = parity_poses(src.fc.layout, src.fps, B, T, seed=T)
+            diff = _forecast_diff(src, sessions["forecaster"], x, B, T)
             parity[(B, T)] = float(diff.max())
             if parity[(B, T)] > worst[0]:
-                worst = (parity[(B, T)], {"graph": "forecaster", "batch": B, "T": T, **_worst(diff, layout)})
-            if gmm:
-                with torch.no_grad():
-                    ref_t, _ = fc.beam_search(torch.from_numpy(x), beam_width=beam_width, top_k=1)
-                enc = _run_encoder(sessions["encoder"], x)
-                traj, _ = beam_search_numpy(enc, _make_step(sessions["decoder_step"]), beam_width, 1,
-                                            int(net.n_mixtures), t_out)
-                got_b = from_body_numpy(traj.reshape(B, 1, t_out, J, 3), enc["origin"], enc["rot"],
-                                        fc.scale.numpy())
-                _finite_or_raise(got_b, f"ONNX Runtime beam search at batch {B}, T {T}")
-                diff = np.abs(got_b.astype(np.float64) - ref_t.numpy())
+                worst = (parity[(B, T)], {"graph": "forecaster", "batch": B, "T": T, **_worst(diff, src.fc.layout)})
+            if src.gmm:
+                diff = _beam_diff(src, sessions, x, B, T)
                 beam_parity[(B, T)] = float(diff.max())
                 if beam_parity[(B, T)] > worst[0]:
-                    worst = (beam_parity[(B, T)], {"graph": f"encoder + decoder_step, beam {beam_width}",
-                                                   "batch": B, "T": T, **_worst(diff, layout)})
+                    worst = (beam_parity[(B, T)], {"graph": f"encoder + decoder_step, beam {src.beam_width}",
+                                                   "batch": B, "T": T, **_worst(diff, src.fc.layout)})
     if worst[0] > tolerance:
         where = ", ".join(f"{k} {v}" for k, v in worst[1].items())
         raise ParityError(f"parity check failed: ONNX Runtime differs from PyTorch by {worst[0]:.3g} m > "
                           f"tolerance {tolerance:g} m (worst at {where}); no file written to {out}",
                           worst[0], worst[1])
+    return parity, beam_parity
 
-    # --- metadata, then atomic writes -------------------------------------------------------------------
+
+def _forecast_diff(src: _Source, session, x: np.ndarray, B: int, T: int) -> np.ndarray:
+    """``|ORT - PyTorch|`` of the forecaster graph on ``x`` (refused when ORT's output is not finite or is shaped
+    otherwise)."""
+    with torch.no_grad():
+        ref = src.fc(torch.from_numpy(x)).numpy()
+    got = _run_forecast(session, x)
+    _finite_or_raise(got, f"ONNX Runtime forecast at batch {B}, T {T}")
+    if got.shape != ref.shape:
+        raise ParityError(f"parity check failed: ORT output shape {got.shape} != PyTorch {ref.shape} at "
+                          f"batch {B}, T {T}; no file written", float("inf"), {"batch": B, "T": T})
+    return np.abs(got.astype(np.float64) - ref)
+
+
+def _beam_diff(src: _Source, sessions: dict, x: np.ndarray, B: int, T: int) -> np.ndarray:
+    """``|NumPy beam loop over the sidecars - Seq2SeqForecaster.beam_search|`` on ``x`` (top beam)."""
+    fc = src.fc
+    with torch.no_grad():
+        ref_t, _ = fc.beam_search(torch.from_numpy(x), beam_width=src.beam_width, top_k=1)
+    enc = _run_encoder(sessions["encoder"], x)
+    traj, _ = beam_search_numpy(enc, _make_step(sessions["decoder_step"]), src.beam_width, 1,
+                                int(fc.net.n_mixtures), fc.t_out)
+    got_b = from_body_numpy(traj.reshape(B, 1, fc.t_out, fc.n_joints, 3), enc["origin"], enc["rot"],
+                            fc.scale.numpy())
+    _finite_or_raise(got_b, f"ONNX Runtime beam search at batch {B}, T {T}")
+    return np.abs(got_b.astype(np.float64) - ref_t.numpy())
+
+
+def _files(out: Path, gmm: bool) -> dict[str, Path]:
+    """Role -> file: the forecaster at ``out``, a mixture model's sidecars beside it."""
     files = {"forecaster": out}
     if gmm:
         files["encoder"], files["decoder_step"] = _sidecar(out, "encoder"), _sidecar(out, "decoder_step")
-    net_cfg = dict(hp.get("net") or {})
+    return files
+
+
+def _metadata(src: _Source, ckpt: Path, files: dict[str, Path], opset: int, tolerance: float, parity: dict,
+              beam_parity: dict) -> dict:
+    """The ``hriml.*`` metadata every file of the export carries (module docstring), without ``role``."""
+    import onnx  # heavy optional dependency: the runtime reads ONNX files without it
+    import onnxruntime as ort  # heavy optional dependency: only its version is read here
+
+    fc, hp = src.fc, src.hp
     meta = {
-        "format_version": FORMAT_VERSION, "kind": hp.get("kind"), "name": name, "layout": layout,
-        "joints": json.dumps(list(get_layout(layout).joints)), "fps": repr(fps), "t_in": t_in, "t_out": t_out,
-        "canonicalize": fc.canonicalize, "scale": json.dumps([float(s) for s in fc.scale]),
-        "output": "gmm" if gmm else "point", "config": json.dumps(net_cfg, default=str),
-        "hparams": json.dumps(hp, default=str), "n_params": count_parameters(net),
-        "beam_width": beam_width, "torch_version": torch.__version__, "onnx_version": onnx.__version__,
+        "format_version": FORMAT_VERSION, "kind": hp.get("kind"), "name": src.name, "layout": fc.layout,
+        "joints": json.dumps(list(get_layout(fc.layout).joints)), "fps": repr(src.fps), "t_in": fc.t_in,
+        "t_out": fc.t_out, "canonicalize": fc.canonicalize, "scale": json.dumps([float(s) for s in fc.scale]),
+        "output": src.output, "config": json.dumps(dict(hp.get("net") or {}), default=str),
+        "hparams": json.dumps(hp, default=str), "n_params": count_parameters(fc.net),
+        "beam_width": src.beam_width, "torch_version": torch.__version__, "onnx_version": onnx.__version__,
         "onnxruntime_version": ort.__version__, "opset": opset, "tolerance": repr(float(tolerance)),
         "parity_max_abs_m": repr(max([*parity.values(), *beam_parity.values()])),
         "parity": json.dumps({"forecaster": {f"B{b}_T{t}": v for (b, t), v in parity.items()},
-                              **({"beam": {f"B{b}_T{t}": v for (b, t), v in beam_parity.items()}} if gmm else {})}),
+                              **({"beam": {f"B{b}_T{t}": v for (b, t), v in beam_parity.items()}} if src.gmm
+                                 else {})}),
         "source_checkpoint": str(ckpt.resolve()), "exported_at": datetime.now(timezone.utc).isoformat(),
-        "export_id": uuid.uuid4().hex, "forecaster": out.name,
+        "export_id": uuid.uuid4().hex, "forecaster": files["forecaster"].name,
     }
-    if gmm:
+    if src.gmm:
         meta["beam.encoder"], meta["beam.decoder_step"] = files["encoder"].name, files["decoder_step"].name
+    return meta
+
+
+def _stamp(models: dict, meta: dict, src: _Source, ckpt: Path) -> None:
+    """Write ``meta`` (and each model's ``role``), the producer and a doc string into every model."""
     for role, m in models.items():
         del m.metadata_props[:]
         for k, v in {**meta, "role": role}.items():
             entry = m.metadata_props.add()
             entry.key, entry.value = META_PREFIX + k, str(v)
         m.producer_name, m.producer_version = "hriml", str(FORMAT_VERSION)
-        m.doc_string = f"hriml {name} {role} ({'mixture' if gmm else 'point'} output) exported from {ckpt.name}"
-    nodes = {role: len(m.graph.node) for role, m in models.items()}
-    nodes_ort = {role: _ort_nodes(b) for role, b in graphs.items()}
+        m.doc_string = (f"hriml {src.name} {role} ({'mixture' if src.gmm else 'point'} output) exported from "
+                        f"{ckpt.name}")
 
+
+def _write(files: dict[str, Path], models: dict, out: Path) -> None:
+    """Write every model to its file together (:func:`_write_together`); a clear error where ``out`` is not
+    writable."""
     try:
         _write_together(files, {role: m.SerializeToString() for role, m in models.items()})
     except OSError as e:
         raise ValueError(f"out={out}: cannot write the export there ({type(e).__name__}: {e}); "
                          f"pass out=<writable path>.onnx") from None
-
-    report = ExportReport(checkpoint=ckpt, path=out, files=files, model=name, output="gmm" if gmm else "point",
-                          opset=opset, tolerance=float(tolerance), parity=parity, beam_parity=beam_parity,
-                          beam_width=beam_width, nodes=nodes, nodes_ort=nodes_ort)
-    report.seconds = time.perf_counter() - t0
-    if log_to_mlflow:
-        report.mlflow_run_id = _log_to_mlflow(ckpt, report)
-    return report
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -512,9 +603,9 @@ def log_export_to_mlflow(ckpt: str | Path, files, metrics: dict[str, float]) -> 
     if not rid:
         return None
     try:
-        from mlflow.tracking import MlflowClient
+        from mlflow.tracking import MlflowClient  # heavy optional dependency: only when an export is logged
 
-        from hriml.training.tracking import resolve_tracking_uri, short_http_retries
+        from hriml.training.tracking import resolve_tracking_uri, short_http_retries  # brings hydra: logging only
 
         with short_http_retries():
             uri = os.environ.get("MLFLOW_TRACKING_URI") or resolve_tracking_uri(None, Path.cwd())[0]

@@ -26,10 +26,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+import onnx
 import torch
 
 from hriml import kinds
+from hriml.data.actions import ACTIONS, make_action_dataset
 from hriml.files import atomic_write
+from hriml.models.action import features_2d
 from hriml.runtime.export import ParityError, _export_bytes, _ort_nodes, _session
 from hriml.runtime.predictor import FORMAT_VERSION, META_PREFIX
 
@@ -42,9 +45,6 @@ EXAMPLE_BATCH = 2  # the export example's batch size; parity runs at others
 def parity_features(n_joints: int, batch: int, seed: int = 0) -> dict[str, np.ndarray]:
     """``{"samples": (batch, 3 J), "random": (batch, 3 J)}`` float32: features of seeded synthetic people
     (some with joints missing) and Gaussian coordinates with random visibility flags."""
-    from hriml.data.actions import make_action_dataset
-    from hriml.models.action import features_2d
-
     X, _, _ = make_action_dataset(max(1, -(-batch // 4)), seed=seed + 17)
     feats, ok = features_2d(X)
     feats = feats[ok] if ok.sum() >= batch else feats
@@ -63,10 +63,6 @@ def export_action(net, path, tolerance: float = 1e-5, opset: int = 17, batch_siz
                   source: str | Path | None = None) -> dict:
     """Write ``net`` to ``path`` (atomically, after the parity check) and return ``{"path", "max_error",
     "parity": {(inputs, B): max abs logit difference}, "nodes", "nodes_ort", "tolerance"}``."""
-    import onnx
-
-    from hriml.data.actions import ACTIONS
-
     path = Path(path)
     if not (isinstance(tolerance, (int, float)) and tolerance >= 0 and np.isfinite(tolerance)):
         raise ValueError(f"export_action: tolerance must be a finite number >= 0 (logits), got {tolerance!r}")

@@ -56,8 +56,8 @@ def _add_metadata(model, in_channels: int, opset: int, tolerance: float, parity_
 def export_pose3d(net, path, example_hw=(256, 455), tolerance: float = 1e-4, opset: int = 17,
                   checks=((1, 256, 455), (2, 128, 200), (3, 192, 320)), threads: int | None = 1) -> dict:
     """Write ``path`` (atomically) and return ``{"path", "max_error", "parity": {(B, H, W): err}, "nodes"}``."""
-    import onnx
-    import onnxruntime as ort
+    import onnx  # export only: loading a model needs no onnx
+    import onnxruntime as ort  # parity check only
 
     path = Path(path)
     was_training = net.training

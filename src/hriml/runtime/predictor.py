@@ -31,8 +31,10 @@ from __future__ import annotations
 import json
 import math
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, Protocol, runtime_checkable
+from types import SimpleNamespace
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -307,9 +309,9 @@ class TorchPredictor(_Common):
 
     def __init__(self, forecaster, fps: float, name: str = "", config: dict | None = None,
                  beam_width: int | None = None, threads: int | None = None, source: str | None = None):
-        import torch
+        import torch  # checkpoints only: an ONNX model runs without torch
 
-        from hriml.models.seq2seq import count_parameters
+        from hriml.models.seq2seq import count_parameters  # pulls torch: checkpoints only
 
         if threads is not None:
             torch.set_num_threads(int(threads))
@@ -328,7 +330,7 @@ class TorchPredictor(_Common):
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, beam_width: int | None = None, threads: int | None = None):
-        from hriml.training.checkpoint import load_forecast_module
+        from hriml.training.checkpoint import load_forecast_module  # pulls torch and lightning: checkpoints only
 
         module = load_forecast_module(path)
         hp = module.hparams
@@ -336,7 +338,7 @@ class TorchPredictor(_Common):
                    threads=threads, source=str(path))
 
     def _forward(self, x: np.ndarray) -> np.ndarray:
-        import torch
+        import torch  # checkpoints only: an ONNX model runs without torch
 
         with torch.inference_mode():
             return self.forecaster(torch.from_numpy(x)).numpy()
@@ -344,7 +346,7 @@ class TorchPredictor(_Common):
     raw = _forward  # unchecked: a prepared (B, T, J, 3) float32 array, all T frames used
 
     def _beams(self, x: np.ndarray, width: int, top_k: int):
-        import torch
+        import torch  # checkpoints only: an ONNX model runs without torch
 
         with torch.inference_mode():
             traj, scores = self.forecaster.beam_search(torch.from_numpy(x), beam_width=width, top_k=top_k)
@@ -362,7 +364,7 @@ class TorchPredictor(_Common):
 def make_session_options(threads: int | None = None):
     """ORT session options as benchmarks state them: ``intra_op_num_threads=threads`` (``None``: ORT's
     default), one inter-op thread, sequential execution, all graph optimisations."""
-    import onnxruntime as ort
+    import onnxruntime as ort  # ONNX models only: a checkpoint needs no onnxruntime
 
     so = ort.SessionOptions()
     if threads is not None:
@@ -376,7 +378,7 @@ def make_session_options(threads: int | None = None):
 
 
 def _open_session(path: Path, threads: int | None, what: str = "ONNX file"):
-    import onnxruntime as ort
+    import onnxruntime as ort  # ONNX models only: a checkpoint needs no onnxruntime
 
     try:
         return ort.InferenceSession(str(path), sess_options=make_session_options(threads),
@@ -455,8 +457,7 @@ class _TensorAdapter:
 
     training = False
 
-    def __init__(self, predictor: "OnnxPredictor"):
-        from types import SimpleNamespace
+    def __init__(self, predictor: OnnxPredictor):
 
         self.predictor = predictor
         self.net = SimpleNamespace(output=predictor.output, beam_width=predictor.beam_width,
@@ -466,13 +467,13 @@ class _TensorAdapter:
         return self
 
     def __call__(self, past):
-        import torch
+        import torch  # checkpoints only: an ONNX model runs without torch
 
         return torch.from_numpy(self.predictor._forward(self.predictor._window(past.detach().cpu().numpy(),
                                                                                 None)[0]))
 
     def beam_search(self, past, beam_width: int, top_k: int = 1):
-        import torch
+        import torch  # checkpoints only: an ONNX model runs without torch
 
         traj, scores = self.predictor.predict_beams(past.detach().cpu().numpy(), top_k=top_k,
                                                     beam_width=beam_width)
@@ -516,7 +517,7 @@ class OnnxPredictor(_Common):
     backend = "onnxruntime"
 
     def __init__(self, path: str | Path, threads: int | None = None, beam_width: int | None = None):
-        import onnxruntime as ort
+        import onnxruntime as ort  # ONNX models only: a checkpoint needs no onnxruntime
 
         path = Path(str(path)).expanduser()
         if not path.is_file():

@@ -34,7 +34,6 @@ from hriml.sensing.rig import (
     ThermalDepthRig,
     default_thermal_from_depth,
     default_world_from_thermal,
-    person_in_front,
 )
 
 __all__ = [
@@ -60,7 +59,6 @@ __all__ = [
     "default_world_from_thermal",
     "fit_dlt",
     "fit_pseudo_inverse",
-    "person_in_front",
     "ray_capsule_hits",
     "read_depth",
     "transfer_errors",

@@ -28,8 +28,8 @@ world frame, §II-B). Detection latency is not modelled (timestamps are capture 
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 

@@ -37,6 +37,7 @@ Hand-written: a simulation of this particular rig; the geometry lives in ``frame
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,7 +47,7 @@ from hriml.sensing.depth import DepthNoise, PlaneBackground, body_capsules, read
 from hriml.sensing.frames import RigidTransform
 from hriml.sensing.homography import apply_homography, compare_fits, fit_dlt, fit_pseudo_inverse
 from hriml.sensing.pinhole import ASTRA_S_DEPTH, OPTRIS_PI450, Intrinsics, back_project
-from hriml.skeleton import check_poses, convert_layout, get_layout
+from hriml.skeleton import check_poses, get_layout
 
 __all__ = [
     "CalibrationReport",
@@ -55,7 +56,6 @@ __all__ = [
     "ThermalDepthRig",
     "default_thermal_from_depth",
     "default_world_from_thermal",
-    "person_in_front",
 ]
 
 MAPPINGS = ("pseudo_inverse", "dlt")
@@ -178,39 +178,6 @@ class Observation:
         return df
 
 
-def person_in_front(
-    duration_s: float = 20.0,
-    distance_m: float | None = None,
-    lateral_m: float = 0.0,
-    layout: str = "UPPER8",
-    fps: float = 120.0,
-    speed: str = "medium",
-    seed: int | np.random.SeedSequence = 0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Synthetic motion of one worker standing in front of the rig, facing it: ``(t (T,), poses (T, J, 3))``.
-
-    ``hriml.data.synthetic.generate_sequence`` for subject ``make_subjects(1, seed)``'s only subject, its
-    random world placement undone and replaced: the worker's stance centre at world ``(lateral_m,
-    distance_m, 0)`` (``None``: uniform in 1.2-1.8 m), facing -y (towards the rig and the robot base), poses
-    converted to ``layout``. World frame = robot base, z up, metres.
-    """
-    from hriml.data.synthetic import generate_sequence, make_subjects
-
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    rng = np.random.default_rng(ss)
-    subject = make_subjects(1, int(ss.generate_state(1)[0] % (2**31)))[0]
-    seq = generate_sequence(subject, rng, speed=speed, duration_s=duration_s, fps=fps)
-    d = rng.uniform(1.2, 1.8) if distance_m is None else float(distance_m)
-    yaw, origin = seq.meta["world_yaw"], np.asarray(seq.meta["world_origin"], dtype=np.float64)
-    c, s = np.cos(yaw), np.sin(yaw)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    local = (seq.poses.astype(np.float64) - origin) @ R  # undo poses = local R^T + origin
-    face = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # yaw -90 deg: local +x -> world -y
-    world = local @ face.T + np.array([lateral_m, d, 0.0])
-    poses = convert_layout(world, "INHARD17", layout).astype(np.float32)
-    return seq.times, poses
-
-
 class ThermalDepthRig:
     """The seed's sensing system: OpenPose on a thermal camera + depth from a depth sensor (§II).
 
@@ -220,7 +187,9 @@ class ThermalDepthRig:
     ``detector`` (:class:`DetectorModel`), ``depth_noise`` (:class:`DepthNoise`), ``background``
     (:class:`PlaneBackground`, default a wall behind the person); ``mapping``: which fit becomes ``self.H``
     (``"pseudo_inverse"``, the seed's, or ``"dlt"``); ``seed``; ``radii``: capsule radii overrides
-    (see ``depth.DEFAULT_RADII``).
+    (see ``depth.DEFAULT_RADII``); ``calibration_motion``: the calibration person's motion when
+    :meth:`calibrate` is given none, a function ``(duration_s, fps=, layout=, seed=) -> (t, poses_world)`` such
+    as :func:`hriml.data.worker.person_in_front` (the sensing room knows no motion generator of its own).
 
     After :meth:`calibrate`: ``H`` (thermal px -> depth px, Eq. 1) and ``calibration_`` (the report).
     """
@@ -238,8 +207,10 @@ class ThermalDepthRig:
         mapping: str = "pseudo_inverse",
         seed: int = 0,
         radii: dict[str, float] | None = None,
+        calibration_motion: Callable | None = None,
     ):
         self.layout = get_layout(layout).name
+        self.calibration_motion = calibration_motion
         self.thermal, self.depth = thermal, depth
         self.world_from_thermal = default_world_from_thermal() if world_from_thermal is None else world_from_thermal
         self.thermal_from_depth = default_thermal_from_depth() if thermal_from_depth is None else thermal_from_depth
@@ -286,8 +257,8 @@ class ThermalDepthRig:
         """Fit the thermal -> depth pixel mapping from simulated joint correspondences; set ``self.H``.
 
         ``poses_world (F, J, 3)`` (world frame, the rig's layout): the calibration person, one detector frame
-        per pose; default ``n_frames`` frames of :func:`person_in_front` (one subject 1.2-1.8 m away, at the
-        detector's nominal 15 FPS). The detector (pixel noise, misses) runs on the thermal image and on the
+        per pose; default ``n_frames`` frames of the rig's ``calibration_motion`` (e.g. one subject 1.2-1.8 m away,
+        at the detector's nominal 15 FPS). The detector (pixel noise, misses) runs on the thermal image and on the
         depth-registered image; joints seen in both are the correspondences. Both fits are made; the one
         named by ``self.mapping`` becomes ``self.H``.
         """
@@ -295,8 +266,11 @@ class ThermalDepthRig:
         if poses_world is None:
             if not n_frames >= 4:
                 raise ValueError(f"calibrate: n_frames expected >= 4, got {n_frames}")
+            if self.calibration_motion is None:
+                raise ValueError("calibrate: no poses_world and no calibration_motion; pass the calibration person's "
+                                 "poses or build the rig with calibration_motion=hriml.data.worker.person_in_front")
             motion_seed = np.random.SeedSequence([self.seed if seed is None else int(seed), 3])
-            _, poses_world = person_in_front(n_frames / 15.0, fps=15.0, layout=self.layout, seed=motion_seed)
+            _, poses_world = self.calibration_motion(n_frames / 15.0, fps=15.0, layout=self.layout, seed=motion_seed)
         P = check_poses(poses_world, self.layout, "calibrate: poses_world").astype(np.float64)
         uv_th = self._detect(P, self.thermal, self.world_from_thermal.inverse(), rng)
         uv_d = self._detect(P, self.depth, self.world_from_depth.inverse(), rng)

@@ -59,6 +59,8 @@ Team metrics (Table V, after the seed's §5.6.2 and its ref. [54]), each a share
 - ``i_del``: interference delay: the share of time a non-operator is inside the robot's safety threshold
   ``tau_d`` while the robot works (included in ``c_act``; 0 when every person is an operator).
 
+Table V and the safety rates over seeds: ``hriml-bench multihuman`` (:mod:`hriml.bench.multihuman`).
+
 Hand-written: the task scripts and metric bookkeeping are the seed's protocol; the parts are
 :mod:`hriml.robot` (kinematics, targets, MPC) and :mod:`hriml.data.guided` (the people).
 """
@@ -74,6 +76,9 @@ import numpy as np
 from hriml.data.gestures import t_pose
 from hriml.data.guided import guided_poses, place_for
 from hriml.data.synthetic import make_subjects, minimum_jerk
+from hriml.robot.mpc import JointMPC, MPCConfig, SolverNotConverged, safe_stop
+from hriml.robot.targets import TargetGenerator
+from hriml.robot.ur5 import MAX_REACH, UnreachableError, fk, ik_position
 
 __all__ = ["SimulatedUR5", "HandScript", "TASKS", "run_task", "TrialResult", "Percept", "t_pose"]
 
@@ -100,10 +105,6 @@ class SimulatedUR5:
 
     def __init__(self, q0=HOME_Q, dt: float = 0.02, tau_d: float = 0.30, delta: float = 0.6, mpc=None,
                  targets=None):
-        from hriml.robot.mpc import JointMPC, MPCConfig
-        from hriml.robot.targets import TargetGenerator
-        from hriml.robot.ur5 import MAX_REACH, fk
-
         self._fk = fk
         self.dt = float(dt)
         self.q = np.array(q0, dtype=np.float64)
@@ -122,9 +123,6 @@ class SimulatedUR5:
         return self._fk(self.q)[:3, 3].copy()
 
     def step(self, goal: np.ndarray, people: np.ndarray | None) -> np.ndarray:
-        from hriml.robot.mpc import SolverNotConverged, safe_stop
-        from hriml.robot.ur5 import UnreachableError, ik_position
-
         ee = self.ee
         target = self.targets.step(ee, goal, people)
         try:
@@ -277,215 +275,213 @@ def run_task(task: str, seed: int = 0, n_blocks: int = 6, n_trajectories: int = 
     """
     if task not in TASKS:
         raise ValueError(f"task {task!r}: expected one of {list(TASKS)}")
-    rng = np.random.default_rng(np.random.SeedSequence([seed, TASKS.index(task)]))
     wall0 = time.perf_counter()
-    robot = SimulatedUR5(dt=dt, tau_d=tau_d)
-    people = _people(task, seed, rng, max_time_s)
-    nonops = [p for p in people if p.role == "nonoperator"]
-    ops = [p for p in people if p.role == "operator"]
-    # safety (Fig. 1a): everybody is an obstacle; collaboration (Fig. 1b, c): only the non-operators are
-    obstacle_rows = None if task.startswith("safety") else [i for i, p in enumerate(people) if p.role == "nonoperator"]
-    steps = int(round(max_time_s / dt))
-    r_active = np.zeros(steps, bool)
-    r_wait = np.zeros(steps, bool)
-    h_active = np.zeros((steps, max(len(people), 1)), bool)
-    interf = np.zeros(steps, bool)
-    truth = perceived = None
-    next_percept = 0.0
-    next_intrusion = rng.uniform(3.0, 10.0)
-    delivered = trajectories = safe = timeouts = contacts = 0
-    closest = math.inf
-    traj_start, traj_min = 0.0, math.inf
-    phase, goal, ready_at, presenter = "to_pick", PICK, 0.0, None
+    trial = _Trial(task, seed, n_blocks=n_blocks, n_trajectories=n_trajectories, dt=dt, perception_hz=perception_hz,
+                   perception_noise_m=perception_noise_m, tau_d=tau_d, contact_m=contact_m, timeout_s=timeout_s,
+                   max_time_s=max_time_s, reach_tol_m=reach_tol_m, perception=perception)
+    if perception is not None:
+        trial.register(registration_s)
+    n = trial.run()
+    return TrialResult(task, seed, trial.metrics(n), time.perf_counter() - wall0, trial.ticks)
 
-    def publish(op: HandScript, t: float) -> float:  # an operator holds the marked object up at its task point
-        k = ops.index(op)
-        t_ready = op.schedule(t + rng.uniform(1.0, 4.0), HANDOVER + [0.05, -0.5 * k, 0.1], 1.2)
-        op.hold(t_ready, max_time_s)
+
+class _Trial:
+    """One trial of :func:`run_task` as named steps: the cast and the robot, the registration, and per control step
+    perception, the non-operators' intrusions, the task's progress, the robot's step and the activity bookkeeping.
+    """
+
+    def __init__(self, task: str, seed: int, *, n_blocks: int, n_trajectories: int, dt: float, perception_hz: float,
+                 perception_noise_m: float, tau_d: float, contact_m: float, timeout_s: float, max_time_s: float,
+                 reach_tol_m: float, perception):
+        self.task, self.safety = task, task.startswith("safety")
+        self.n_blocks, self.n_trajectories, self.dt = n_blocks, n_trajectories, dt
+        self.perception_hz, self.perception_noise_m, self.perception = perception_hz, perception_noise_m, perception
+        self.tau_d, self.contact_m, self.timeout_s = tau_d, contact_m, timeout_s
+        self.max_time_s, self.reach_tol_m = max_time_s, reach_tol_m
+        self.rng = np.random.default_rng(np.random.SeedSequence([seed, TASKS.index(task)]))
+        self.robot = SimulatedUR5(dt=dt, tau_d=tau_d)
+        self.people = _people(task, seed, self.rng, max_time_s)
+        self.nonops = [p for p in self.people if p.role == "nonoperator"]
+        self.ops = [p for p in self.people if p.role == "operator"]
+        # safety (Fig. 1a): everybody is an obstacle; collaboration (Fig. 1b, c): only the non-operators are
+        self.obstacle_rows = None if self.safety else [i for i, p in enumerate(self.people) if p.role == "nonoperator"]
+        self.steps = int(round(max_time_s / dt))
+        self.r_active = np.zeros(self.steps, bool)
+        self.r_wait = np.zeros(self.steps, bool)
+        self.h_active = np.zeros((self.steps, max(len(self.people), 1)), bool)
+        self.interf = np.zeros(self.steps, bool)
+        self.truth = self.perceived = None
+        self.next_percept = 0.0
+        self.next_intrusion = self.rng.uniform(3.0, 10.0)
+        self.delivered = self.trajectories = self.safe = self.timeouts = self.contacts = 0
+        self.closest = math.inf
+        self.traj_start, self.traj_min = 0.0, math.inf
+        self.phase, self.goal, self.ready_at, self.presenter = "to_pick", PICK, 0.0, None
+        self.ticks: list | None = None
+        if task == "multi_operator":
+            self.presenter = self.ops[0]
+            self.phase, self.ready_at = "wait_object", self._publish(self.presenter, 0.0)
+
+    def _publish(self, op: HandScript, t: float) -> float:
+        """An operator holds the marked object up at its task point; the time it is there."""
+        k = self.ops.index(op)
+        t_ready = op.schedule(t + self.rng.uniform(1.0, 4.0), HANDOVER + [0.05, -0.5 * k, 0.1], 1.2)
+        op.hold(t_ready, self.max_time_s)
         return t_ready
 
-    if task == "multi_operator":
-        presenter = ops[0]
-        phase, ready_at = "wait_object", publish(presenter, 0.0)
-    ticks: list | None = None
-    if perception is not None:
-        ticks = []
-        if callable(getattr(perception, "start", None)):  # optional: the hook learns the cast (for its metrics)
-            perception.start(task=task, roles=[p.role for p in people])
-        if ops and registration_s > 0:  # the operators register by a T-pose before the task starts (§3.4)
-            for tr in np.arange(-float(registration_s), -1e-9, 1.0 / perception_hz):
+    def register(self, registration_s: float) -> None:
+        """With a perception hook: tell it the cast, then (when the task has operators) feed it ``registration_s``
+        seconds before ``t = 0`` of the operators in a T-pose, everybody else resting (§3.4)."""
+        self.ticks = []
+        if callable(getattr(self.perception, "start", None)):  # optional: the hook learns the cast (for its metrics)
+            self.perception.start(task=self.task, roles=[p.role for p in self.people])
+        if self.ops and registration_s > 0:  # the operators register by a T-pose before the task starts (§3.4)
+            for tr in np.arange(-float(registration_s), -1e-9, 1.0 / self.perception_hz):
                 pose = np.stack([t_pose(p.poses(tr), p.subject) if p.role == "operator" else p.poses(tr)
-                                 for p in people]).astype(np.float64)
-                ticks.append({"t": float(tr), "registration": True, **perception(float(tr), pose).timings})
-    k = 0
-    for k in range(steps):
-        t = k * dt
-        tick = None
-        if people and t >= next_percept - 1e-9:  # perception at perception_hz; truth for the metrics
-            truth = np.stack([p.poses(t) for p in people]).astype(np.float64)
-            perceived = truth + rng.normal(0.0, perception_noise_m, truth.shape)
-            if perception is not None:  # the hook replaces truth + noise (the noise drawn all the same)
-                pc = perception(t, truth)
-                perceived = np.asarray(pc.joints, dtype=np.float64)
-                if not task.startswith("safety"):  # only the non-operators it identified are obstacles
-                    perceived = perceived[~np.asarray(pc.operators, dtype=bool)]
-                tick = {"t": t, "registration": False, **pc.timings}
-            elif obstacle_rows is not None:  # in collaboration the operators are partners, not obstacles
-                perceived = perceived[obstacle_rows]
-            next_percept = t + 1.0 / perception_hz
-        if not task.startswith("safety"):
-            for p in nonops:  # a non-operator reaches into the workspace now and then
-                if t >= next_intrusion and p.free_at <= t:
-                    tgt = p.reach_points[rng.integers(len(p.reach_points))] + rng.normal(0.0, 0.03, 3)
-                    t1 = p.hold(p.schedule(t, tgt, rng.uniform(1.0, 1.6)), rng.uniform(1.0, 4.0))
-                    next_intrusion = p.schedule(t1, p.rest, rng.uniform(1.0, 1.6)) + rng.uniform(6.0, 15.0)
-        ee = robot.ee
-        at = float(np.linalg.norm(ee - goal)) < reach_tol_m if goal is not None else False
-        waiting = False
-        if task.startswith("safety"):
-            traj_min = min(traj_min, _min_dist(ee, truth))
-            if at or t - traj_start > timeout_s:
-                safe += int(at and traj_min >= contact_m)
-                timeouts += int(not at)
-                contacts += int(traj_min < contact_m)
-                closest = min(closest, traj_min)
-                trajectories += 1
-                traj_start, traj_min = t, math.inf
-                goal = PICK if goal is PLACE else PLACE
-                if trajectories >= n_trajectories:
+                                 for p in self.people]).astype(np.float64)
+                self.ticks.append({"t": float(tr), "registration": True, **self.perception(float(tr), pose).timings})
+
+    def run(self) -> int:
+        """The control steps until the task is done or ``max_time_s``; the number of steps taken."""
+        k = 0
+        for k in range(self.steps):
+            t = k * self.dt
+            tick = self.perceive(t)
+            if not self.safety:
+                self.intrude(t)
+            ee = self.robot.ee
+            at = float(np.linalg.norm(ee - self.goal)) < self.reach_tol_m if self.goal is not None else False
+            waiting = False
+            if self.safety:
+                if self.count_trajectory(t, ee, at):
                     break
-        elif phase == "to_pick" and at:
-            phase, goal = ("to_place", PLACE) if task == "autonomous" else ("to_handover", HANDOVER)
-        elif phase == "to_place" and at:
-            delivered += 1
-            phase, goal = "to_pick", PICK
-        elif phase == "to_handover" and at:  # the operator comes, takes the block, puts it away
-            op = ops[0]
+            else:
+                waiting = self.advance(t, ee, at)
+                if self.delivered >= self.n_blocks:
+                    break
+            self.control(k, ee, waiting, tick)
+            self.record_activity(k, t)
+        return k + 1
+
+    def perceive(self, t: float) -> dict | None:
+        """At ``perception_hz``: the true poses (for the metrics) and what the robot perceives; the hook's tick."""
+        if not (self.people and t >= self.next_percept - 1e-9):
+            return None
+        tick = None
+        self.truth = np.stack([p.poses(t) for p in self.people]).astype(np.float64)
+        self.perceived = self.truth + self.rng.normal(0.0, self.perception_noise_m, self.truth.shape)
+        if self.perception is not None:  # the hook replaces truth + noise (the noise drawn all the same)
+            pc = self.perception(t, self.truth)
+            self.perceived = np.asarray(pc.joints, dtype=np.float64)
+            if not self.safety:  # only the non-operators it identified are obstacles
+                self.perceived = self.perceived[~np.asarray(pc.operators, dtype=bool)]
+            tick = {"t": t, "registration": False, **pc.timings}
+        elif self.obstacle_rows is not None:  # in collaboration the operators are partners, not obstacles
+            self.perceived = self.perceived[self.obstacle_rows]
+        self.next_percept = t + 1.0 / self.perception_hz
+        return tick
+
+    def intrude(self, t: float) -> None:
+        """A non-operator reaches into the workspace now and then."""
+        rng = self.rng
+        for p in self.nonops:
+            if t >= self.next_intrusion and p.free_at <= t:
+                tgt = p.reach_points[rng.integers(len(p.reach_points))] + rng.normal(0.0, 0.03, 3)
+                t1 = p.hold(p.schedule(t, tgt, rng.uniform(1.0, 1.6)), rng.uniform(1.0, 4.0))
+                self.next_intrusion = p.schedule(t1, p.rest, rng.uniform(1.0, 1.6)) + rng.uniform(6.0, 15.0)
+
+    def count_trajectory(self, t: float, ee: np.ndarray, at: bool) -> bool:
+        """Safety tasks: close the trajectory when its goal is reached or it timed out, and turn back; True when
+        ``n_trajectories`` are done."""
+        self.traj_min = min(self.traj_min, _min_dist(ee, self.truth))
+        if at or t - self.traj_start > self.timeout_s:
+            self.safe += int(at and self.traj_min >= self.contact_m)
+            self.timeouts += int(not at)
+            self.contacts += int(self.traj_min < self.contact_m)
+            self.closest = min(self.closest, self.traj_min)
+            self.trajectories += 1
+            self.traj_start, self.traj_min = t, math.inf
+            self.goal = PICK if self.goal is PLACE else PLACE
+            if self.trajectories >= self.n_trajectories:
+                return True
+        return False
+
+    def advance(self, t: float, ee: np.ndarray, at: bool) -> bool:
+        """Collaboration tasks: the task's next phase (pick, place, hand-over, the operators' task points);
+        whether the robot waits for a person."""
+        rng, waiting = self.rng, False
+        if self.phase == "to_pick" and at:
+            self.phase, self.goal = ("to_place", PLACE) if self.task == "autonomous" else ("to_handover", HANDOVER)
+        elif self.phase == "to_place" and at:
+            self.delivered += 1
+            self.phase, self.goal = "to_pick", PICK
+        elif self.phase == "to_handover" and at:  # the operator comes, takes the block, puts it away
+            op = self.ops[0]
             t1 = op.hold(op.schedule(t + rng.uniform(0.5, 2.0), HANDOVER + [0.05, 0.0, 0.0], 1.2), 0.5)
             op.hold(op.schedule(t1, op.rest, 1.2), rng.uniform(2.0, 5.0))
-            phase, ready_at = "wait_take", t1
-        elif phase == "wait_take":
-            waiting = t < ready_at
+            self.phase, self.ready_at = "wait_take", t1
+        elif self.phase == "wait_take":
+            waiting = t < self.ready_at
             if not waiting:
-                delivered += 1
-                phase, goal = "to_pick", PICK
-        elif phase == "wait_object":
-            waiting = t < ready_at
+                self.delivered += 1
+                self.phase, self.goal = "to_pick", PICK
+        elif self.phase == "wait_object":
+            waiting = t < self.ready_at
             if not waiting:
-                phase = "to_object"
-        if phase == "to_object":  # Eqs. 14-15: the object's pose from its marker, seen by the tool camera
-            goal = presenter.hand(t) + np.array([0.0, 0.0, 0.05])
-            if float(np.linalg.norm(ee - goal)) < 1.5 * reach_tol_m:
+                self.phase = "to_object"
+        self.fetch_object(t, ee, at)
+        return waiting
+
+    def fetch_object(self, t: float, ee: np.ndarray, at: bool) -> None:
+        """Multi-operator: follow the presented object, take it from the hand, put it in the basket."""
+        presenter = self.presenter
+        if self.phase == "to_object":  # Eqs. 14-15: the object's pose from its marker, seen by the tool camera
+            self.goal = presenter.hand(t) + np.array([0.0, 0.0, 0.05])
+            if float(np.linalg.norm(ee - self.goal)) < 1.5 * self.reach_tol_m:
                 presenter.interrupt(t)
                 presenter.schedule(t + 0.3, presenter.rest, 1.2)
-                phase, goal = "to_basket", BASKET
-        elif phase == "to_basket" and at:
-            delivered += 1
-            presenter = ops[delivered % len(ops)]
-            phase, ready_at, goal = "wait_object", publish(presenter, t), None
-        if not task.startswith("safety") and delivered >= n_blocks:
-            break
+                self.phase, self.goal = "to_basket", BASKET
+        elif self.phase == "to_basket" and at:
+            self.delivered += 1
+            self.presenter = self.ops[self.delivered % len(self.ops)]
+            self.phase, self.ready_at, self.goal = "wait_object", self._publish(self.presenter, t), None
+
+    def control(self, k: int, ee: np.ndarray, waiting: bool, tick: dict | None) -> None:
+        """The robot's step toward the goal (or holding still); on a perception tick its time and the end-to-end
+        latency."""
+        idle = waiting or self.goal is None
         if tick is None:
-            robot.step(ee if (waiting or goal is None) else goal, perceived)
+            self.robot.step(ee if idle else self.goal, self.perceived)
         else:  # frame -> people (the hook's total) -> robot command (this step)
             c0 = time.perf_counter()
-            robot.step(ee if (waiting or goal is None) else goal, perceived)
+            self.robot.step(ee if idle else self.goal, self.perceived)
             tick["control_ms"] = 1e3 * (time.perf_counter() - c0)
             tick["latency_ms"] = tick.get("total", 0.0) + tick["control_ms"]
-            ticks.append(tick)
-        r_active[k], r_wait[k] = not (waiting or goal is None), waiting or goal is None
-        ee = robot.ee
-        for i, p in enumerate(people):
-            inside = _min_dist(ee, truth[i]) < tau_d
+            self.ticks.append(tick)
+        self.r_active[k], self.r_wait[k] = not idle, idle
+
+    def record_activity(self, k: int, t: float) -> None:
+        """Who is active at step ``k`` (after the robot's step) and whether a non-operator interferes."""
+        ee = self.robot.ee
+        for i, p in enumerate(self.people):
+            inside = _min_dist(ee, self.truth[i]) < self.tau_d
             # an operator is active while working on the task; a non-operator only while interfering (§5.6.4)
-            h_active[k, i] = (p.busy(t) or inside) if p.role == "operator" else (inside and r_active[k])
-            interf[k] |= p.role == "nonoperator" and inside and r_active[k]
-    n = k + 1
-    metrics: dict = {"duration_s": n * dt}
-    if task.startswith("safety"):
-        metrics.update(safety_rate=safe / max(trajectories, 1), trajectories=trajectories, timeouts=timeouts,
-                       contacts=contacts, closest_m=closest)
-    else:
-        ha = h_active[:n]
-        metrics.update(effectiveness=delivered / n_blocks, efficiency_s=n * dt, h_idle=float(1.0 - ha.mean()),
-                       r_idle=float(r_wait[:n].mean()), c_act=float((r_active[:n] & ha.any(axis=1)).mean()),
-                       i_del=float(interf[:n].mean()))
-    metrics.update(solve_ms_mean=1e3 * robot.solve_s / max(robot.n_steps, 1),
-                   unreachable_steps=robot.n_unreachable, not_converged_steps=robot.n_not_converged)
-    return TrialResult(task, seed, metrics, time.perf_counter() - wall0, ticks)
+            self.h_active[k, i] = (p.busy(t) or inside) if p.role == "operator" else (inside and self.r_active[k])
+            self.interf[k] |= p.role == "nonoperator" and inside and self.r_active[k]
 
-
-# ------------------------------------------------------------------------------------------ Table V
-
-ROWS = {"autonomous": "Autonomous", "operator_nonoperator": "An operator & a non-operator",
-        "multi_operator": "Multi-operator"}
-SEED_TABLE_V = {"autonomous": (1, 208, 0.62, 0.0, 0.38, 0.38),
-                "operator_nonoperator": (1, 258, 0.57, 0.15, 0.28, 0.20),
-                "multi_operator": (1, 210, 0.44, 0.31, 0.25, 0.0)}
-SEED_SAFETY = {"safety_static": 0.96, "safety_dynamic": 0.90}
-
-
-def table_v(seeds=(0, 1, 2), n_blocks: int = 6, n_trajectories: int = 20, progress=None, **kw):
-    """Table V (team metrics, mean and SD over ``seeds``) and the safety rates, as two DataFrames."""
-    import pandas as pd
-
-    rows, safety = [], []
-    for task in TASKS:
-        res = []
-        for s in seeds:
-            r = run_task(task, seed=s, n_blocks=n_blocks, n_trajectories=n_trajectories, **kw)
-            res.append(r)
-            if progress:
-                progress(f"{task} seed {s}: {r.metrics} ({r.seconds:.1f} s)")
-        m = pd.DataFrame([r.metrics for r in res])
-        if task.startswith("safety"):
-            safety.append({"trial": task.replace("safety_", ""), "safety_rate": m["safety_rate"].mean(),
-                           "sd": m["safety_rate"].std(ddof=1) if len(m) > 1 else 0.0,
-                           "trajectories": int(m["trajectories"].sum()), "timeouts": int(m["timeouts"].sum()),
-                           "contacts": int(m["contacts"].sum()), "closest_m": float(m["closest_m"].min()),
-                           "seed_paper": SEED_SAFETY[task],
-                           "seeds": len(seeds)})
-            continue
-        row = {"trial": ROWS[task]}
-        for key in ("effectiveness", "efficiency_s", "h_idle", "r_idle", "c_act", "i_del"):
-            row[key] = m[key].mean()
-            row[key + "_sd"] = m[key].std(ddof=1) if len(m) > 1 else 0.0
-        row.update({"seeds": len(seeds), "solve_ms_mean": m["solve_ms_mean"].mean(),
-                    "not_converged_steps": int(m["not_converged_steps"].sum())})
-        rows.append(row)
-    return pd.DataFrame(rows), pd.DataFrame(safety)
-
-
-def main(argv=None) -> int:
-    """``python -m hriml.sim.multihuman [--seeds 0 1 2] [--out experiments/multihuman]``: Table V + safety."""
-    import argparse
-    import sys
-    from pathlib import Path
-
-    from hriml.sim.report import write_table
-
-    ap = argparse.ArgumentParser(prog="python -m hriml.sim.multihuman", description=main.__doc__)
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--blocks", type=int, default=6)
-    ap.add_argument("--trajectories", type=int, default=20)
-    ap.add_argument("--out", type=Path, default=Path("experiments/multihuman"))
-    a = ap.parse_args(argv)
-    tv, sf = table_v(a.seeds, a.blocks, a.trajectories, progress=lambda s: print(s, flush=True))
-    seed_rows = [{"trial": ROWS[k], "effectiveness": v[0], "efficiency_s": v[1], "h_idle": v[2], "r_idle": v[3],
-                  "c_act": v[4], "i_del": v[5]} for k, v in SEED_TABLE_V.items()]
-    import pandas as pd
-
-    write_table(tv, a.out, "table5", "Multi-human tasks: team metrics (seed 002 Table V layout)",
-                [f"mean (and SD) over seeds {a.seeds}, {a.blocks} blocks per trial; shares of the trial's duration",
-                 "command: python -m hriml.sim.multihuman " + " ".join(sys.argv[1:] if argv is None else argv)])
-    write_table(pd.DataFrame(seed_rows), a.out, "table5_seed", "Seed 002 Table V as printed (for comparison)")
-    write_table(sf, a.out, "safety", "Multi-human safety: share of safe robot trajectories (seed 002 §5.6.3)",
-                [f"{a.trajectories} trajectories per seed; safe = goal reached within the timeout and never closer "
-                 "than 5 cm to a joint"])
-    print((a.out / "table5.md").read_text())
-    print((a.out / "safety.md").read_text())
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    def metrics(self, n: int) -> dict:
+        """The trial's metrics over its first ``n`` steps (module docstring)."""
+        dt, robot = self.dt, self.robot
+        metrics: dict = {"duration_s": n * dt}
+        if self.safety:
+            metrics.update(safety_rate=self.safe / max(self.trajectories, 1), trajectories=self.trajectories,
+                           timeouts=self.timeouts, contacts=self.contacts, closest_m=self.closest)
+        else:
+            ha = self.h_active[:n]
+            metrics.update(effectiveness=self.delivered / self.n_blocks, efficiency_s=n * dt,
+                           h_idle=float(1.0 - ha.mean()), r_idle=float(self.r_wait[:n].mean()),
+                           c_act=float((self.r_active[:n] & ha.any(axis=1)).mean()),
+                           i_del=float(self.interf[:n].mean()))
+        metrics.update(solve_ms_mean=1e3 * robot.solve_s / max(robot.n_steps, 1),
+                       unreachable_steps=robot.n_unreachable, not_converged_steps=robot.n_not_converged)
+        return metrics

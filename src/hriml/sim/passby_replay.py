@@ -9,8 +9,9 @@ the same chain as the offline one), and the forward recursion of each HMM advanc
 highest prefix log-likelihood (``decide_side_by: max_model``; ``sum``: the larger log-sum-exp over each side's models).
 
 A side counts as decided only when it leads the other by ``decision_margin`` nats of log-likelihood
-(default 2.3, a likelihood ratio of 10). Reported per encounter: the side at the end, the *decision time* (the first frame from which the decided side
-is correct at every later frame up to the closest approach) and its *lead* before the closest approach and
+(default 2.3, a likelihood ratio of 10). Reported per encounter: the side at the end, the *decision time* (the
+first frame from which the decided side is correct at every later frame up to the closest approach) and its *lead*
+before the closest approach and
 its delay after the person's circumvention onset; per frame, the time of tracking, QTC and HMM.
 
 The classifier is a ``qtc_hmm.npz`` of ``hriml-train task=qtc_hmm`` or its ``.onnx`` export; its run's
@@ -27,8 +28,22 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import OmegaConf
 
+from hriml.data.passby_scene import corridor_clutter, resample, robot_pose_on, time_grid
+from hriml.data.pedestrians import PASSBY_SIDES, PASSBY_TIMINGS, make_passby
 from hriml.files import atomic_write_text
+from hriml.perception.passby_tracking import (
+    PersonFollower,
+    default_tracker_config,
+    detector_messages,
+    feed,
+    make_detectors,
+)
+from hriml.qsr.qtc import OnlineQTC
+from hriml.qsr.states import state_index
+from hriml.training.tracking import log_replay_run
 
 log = logging.getLogger("hriml.replay")
 
@@ -38,8 +53,6 @@ SCENARIO_KEYS = {"kind", "name", "classifier", "n_per_class", "seed", "qtc", "tr
 
 
 def _run_config(classifier: Path) -> dict | None:
-    from omegaconf import OmegaConf
-
     for folder in (classifier.parent, classifier.parent.parent):
         f = folder / "config.yaml"
         if f.is_file():
@@ -53,7 +66,7 @@ class _OnnxForward:
     """Online scoring through the exported graph: the whole chain so far, every frame (the deployed path)."""
 
     def __init__(self, path: Path):
-        from hriml.qsr.hmm_onnx import OnnxQTCClassifier
+        from hriml.qsr.hmm_onnx import OnnxQTCClassifier  # onnxruntime and scipy: only an .onnx classifier needs them
 
         self.clf = OnnxQTCClassifier(path)
         self.labels = list(self.clf.labels)
@@ -67,8 +80,6 @@ class _OnnxForward:
         return len(self.chain)
 
     def push(self, states):
-        from hriml.qsr.states import state_index
-
         s = np.asarray(states)
         if s.size:
             self.chain.extend(int(i) for i in state_index(s))
@@ -81,11 +92,11 @@ class _OnnxForward:
 
 def _classifier(scn: dict, out: Path):
     """(online scorer factory, labels, settings source) from ``scenario.classifier``."""
-    from hriml.qsr.hmm import OnlineForward, QTCClassifier
+    from hriml.qsr.hmm import OnlineForward, QTCClassifier  # scipy: only this scenario, not hriml-replay --help
 
     path = scn.get("classifier")
     if path is None:
-        from hriml.training.qtc_hmm_task import run_passby_experiment
+        from hriml.training.qtc_hmm_task import run_passby_experiment  # scipy.stats: keeps hriml-replay --help fast
 
         n = int(scn.get("train_per_class", 60))
         log.info("passby_online: no classifier given: training six HMMs on %d human-human chains each", n)
@@ -112,7 +123,7 @@ def _decide(ll: np.ndarray, labels: list[str], how: str, margin: float) -> str:
     """The side whose score (:func:`hriml.training.qtc_hmm_task.side_scores`) beats the other side's by at least
     ``margin`` nats (a likelihood ratio of ``exp(margin)``), else ``"undecided"``: before the person moves
     aside both sides explain the chain equally well, and a tie is no decision."""
-    from hriml.training.qtc_hmm_task import SIDES, side_scores
+    from hriml.training.qtc_hmm_task import SIDES, side_scores  # scipy.stats: keeps hriml-replay --help fast
 
     left, right = side_scores(ll[None], labels, how)[0]
     if abs(left - right) < margin or not np.isfinite(left - right):
@@ -123,9 +134,7 @@ def _decide(ll: np.ndarray, labels: list[str], how: str, margin: float) -> str:
 def run_encounter(pb, scorer, labels, settings, tracker_cfg, detectors, clutter, how: str, margin: float,
                   seed: int) -> tuple[dict, list]:
     """One encounter online; returns its record and the per-frame rows (time, decided side, stage times)."""
-    from hriml.perception.people_tracker import PeopleTracker
-    from hriml.qsr.qtc import OnlineQTC
-    from hriml.training.qtc_hmm_task import PersonFollower, detector_messages, feed, resample, robot_pose_on, time_grid
+    from hriml.perception.people_tracker import PeopleTracker  # scipy.stats: keeps hriml-replay --help fast
 
     grid = time_grid(pb.t, settings.rate_hz)
     robot = resample(pb.t, pb.l, grid)
@@ -171,12 +180,8 @@ def run_encounter(pb, scorer, labels, settings, tracker_cfg, detectors, clutter,
 
 def passby_replay(cfg) -> dict:
     """The ``passby_online`` scenario of ``hriml-replay`` (see the module docstring)."""
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import OmegaConf
-
-    from hriml.data.pedestrians import PASSBY_SIDES, PASSBY_TIMINGS, make_passby
-    from hriml.perception.people_tracker import load_tracker_config
-    from hriml.training.qtc_hmm_task import QTCSettings, _default_tracker, _detectors, corridor_clutter, side_of
+    from hriml.perception.people_tracker import load_tracker_config  # scipy.stats: keeps hriml-replay --help fast
+    from hriml.training.qtc_hmm_task import QTCSettings, side_of  # scipy.stats (see above)
 
     scn = OmegaConf.to_container(cfg.scenario, resolve=True)
     unknown = sorted(set(scn) - SCENARIO_KEYS)
@@ -196,8 +201,9 @@ def passby_replay(cfg) -> dict:
     side_of(np.zeros((1, len(labels))), list(labels), how)  # a bad decide_side_by fails before the work
     run_cfg = _run_config(Path(source)) or {}
     settings = QTCSettings.from_dict(run_cfg.get("qtc") or scn.get("qtc"))
-    tracker_cfg = load_tracker_config(run_cfg.get("tracker") or scn.get("tracker") or _default_tracker())
-    detectors = _detectors(run_cfg.get("detectors") or scn.get("detectors") or ["leg_detector", "upper_body_detector"])
+    tracker_cfg = load_tracker_config(run_cfg.get("tracker") or scn.get("tracker") or default_tracker_config())
+    detectors = make_detectors(run_cfg.get("detectors") or scn.get("detectors")
+                               or ["leg_detector", "upper_body_detector"])
     seed = int(scn.get("seed", 0))
     clutter = corridor_clutter(seed) if scn.get("corridor_clutter", True) else np.zeros((0, 2))
     rng = np.random.default_rng([seed, 3])  # not the training stream
@@ -223,8 +229,8 @@ def passby_replay(cfg) -> dict:
     _figure(rec_df, fr_df, out / "figures" / "decision_lead.png")
     summary = {"scenario": "passby_online", "encounters": len(rec_df), "classifier": str(source),
                **{k: float(v) for k, v in table[table["timing"] == "all"].iloc[0].items() if k != "timing"},
-               "frame_ms_mean": float(fr_df["frame_ms"].mean()), "frame_ms_p95": float(fr_df["frame_ms"].quantile(0.95)),
-               "out_dir": str(out)}
+               "frame_ms_mean": float(fr_df["frame_ms"].mean()),
+               "frame_ms_p95": float(fr_df["frame_ms"].quantile(0.95)), "out_dir": str(out)}
     if cfg.get("mlflow"):
         summary["mlflow_run_id"] = _log_mlflow(scn, summary, out)
     log.info("passby_online: %s", (out / "results.md").read_text())
@@ -256,19 +262,20 @@ def _timing(fr: pd.DataFrame) -> pd.DataFrame:
 def _markdown(table, timing, source, settings, how, margin, n) -> str:
     return ("# Online pass-by classification (seed 003 §III): tracker -> QTC_C -> six HMMs, frame by frame\n\n"
             f"Classifier `{source}`; {n} robot-human encounters per (side, timing); QTC at {settings.rate_hz:g} Hz, "
-            f"quantisation {settings.quantisation_threshold:g} m; side by `{how}` with a margin of {margin:g} nats (else "
-            "undecided). *Decided*: the decided side is "
+            f"quantisation {settings.quantisation_threshold:g} m; side by `{how}` with a margin of {margin:g} nats "
+            "(else undecided). *Decided*: the decided side is "
             "correct at every frame from the decision time to the closest approach; *lead*: closest approach minus "
             "decision time; *after onset*: decision time minus the person's circumvention onset.\n\n"
             + table.to_markdown(index=False, floatfmt=".2f")
-            + "\n\n## Per-frame cost (this CPU, one thread)\n\n" + timing.to_markdown(index=False, floatfmt=".3f") + "\n")
+            + "\n\n## Per-frame cost (this CPU, one thread)\n\n" + timing.to_markdown(index=False, floatfmt=".3f")
+            + "\n")
 
 
 def _figure(rec: pd.DataFrame, fr: pd.DataFrame, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # the figure only: keeps hriml-replay --help fast
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the figure only (see above)
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for timing, g in rec.groupby("timing", sort=False):
@@ -289,7 +296,5 @@ def _figure(rec: pd.DataFrame, fr: pd.DataFrame, path: Path) -> None:
 
 def _log_mlflow(scn: dict, summary: dict, out: Path) -> str | None:
     """One run of experiment ``hriml-replay``: the scenario's parameters, the summary numbers, the folder."""
-    from hriml.training.tracking import log_replay_run
-
     params = {k: scn.get(k) for k in ("classifier", "n_per_class", "seed", "decide_side_by", "decision_margin")}
     return log_replay_run(f"passby_online_{out.name}", params, summary, out)

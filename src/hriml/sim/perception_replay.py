@@ -43,9 +43,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from hriml.data.scenes import Scene, SceneCamera, render
 from hriml.files import atomic_write_text
+from hriml.machine import cpu_model
+from hriml.perception.chain import PerceptionChain
+from hriml.perception.skeleton_tracker import SkeletonTracker, mean_joint_distances
 from hriml.sensing.frames import RigidTransform
+from hriml.sensing.pinhole import Intrinsics
 from hriml.sim.multihuman import BASE_HEIGHT, TASKS, Percept, run_task
+from hriml.skeleton import convert_layout
+from hriml.tables import pyplot, write_table
 
 __all__ = ["SCENE_FROM_BASE", "WALL_BASE_X", "multihuman_camera", "render_people", "ChainPerception",
            "build_chain", "perception_replay", "SCENARIO_KEYS"]
@@ -67,9 +74,6 @@ _STAGES = ("render", "cnn", "association", "action", "tracker", "total", "contro
 
 def multihuman_camera(eye=CAMERA_EYE, target=CAMERA_TARGET, image_size=(455, 256), hfov_deg: float = 90.0):
     """A :class:`~hriml.data.scenes.SceneCamera` at ``eye`` looking at ``target`` (both ``robot_base``)."""
-    from hriml.data.scenes import SceneCamera
-    from hriml.sensing.pinhole import Intrinsics
-
     w, h = (int(v) for v in image_size)
     eye_w, tgt_w = SCENE_FROM_BASE.apply(np.asarray(eye, float)), SCENE_FROM_BASE.apply(np.asarray(target, float))
     return SceneCamera(Intrinsics.from_fov(w, h, float(hfov_deg)), RigidTransform.look_at(eye_w, tgt_w))
@@ -78,9 +82,6 @@ def multihuman_camera(eye=CAMERA_EYE, target=CAMERA_TARGET, image_size=(455, 256
 def render_people(poses_base, camera, seed: int = 0, noise: bool = True) -> dict:
     """Render people ``(P, 17, 3)`` (``INHARD17``, ``robot_base``) or ``(P, 15, 3)`` (``PANOPTIC15``) as the
     camera sees them: :func:`hriml.data.scenes.render`'s dict (``joints_3d`` camera frame) plus ``poses_world``."""
-    from hriml.data.scenes import Scene, render
-    from hriml.skeleton import convert_layout
-
     P = np.asarray(poses_base, dtype=np.float64)
     if P.ndim != 3 or P.shape[1:] not in ((17, 3), (15, 3)):
         raise ValueError(f"render_people: poses_base must be (P, 17, 3) INHARD17 or (P, 15, 3) PANOPTIC15, got "
@@ -95,9 +96,7 @@ def render_people(poses_base, camera, seed: int = 0, noise: bool = True) -> dict
 
 def _match(true: np.ndarray, pred: np.ndarray, match_m: float) -> list[tuple[int, int, float]]:
     """Hungarian pairs ``(true i, pred k, mean joint distance m)`` with distance < ``match_m``."""
-    from scipy.optimize import linear_sum_assignment
-
-    from hriml.perception.skeleton_tracker import mean_joint_distances
+    from scipy.optimize import linear_sum_assignment  # scipy.optimize: only the quality scoring needs it
 
     if not len(true) or not len(pred):
         return []
@@ -132,8 +131,6 @@ class ChainPerception:
         self.rows, self.frames, self.keep, self.n = [], [], [], 0
 
     def __call__(self, t: float, truth) -> Percept:
-        from hriml.skeleton import convert_layout
-
         t0 = time.perf_counter()
         r = render_people(truth, self.camera, seed=self.seed * 1_000_003 + self.n)
         render_ms = 1e3 * (time.perf_counter() - t0)
@@ -169,7 +166,7 @@ def _load_cnn(path):
         return None
     p = Path(str(path))
     if p.suffix == ".ckpt":
-        from hriml.training.pose3d_module import load_pose3d_net
+        from hriml.training.pose3d_module import load_pose3d_net  # lightning + torch: only for a .ckpt model
 
         return load_pose3d_net(p)
     if p.suffix != ".onnx":
@@ -182,9 +179,6 @@ def _load_cnn(path):
 
 def build_chain(scn: dict, n_operators: int):
     """A :class:`PerceptionChain` from the scenario config (``pose3d_model``, ``action_model``, ``maps``, ...)."""
-    from hriml.perception.chain import PerceptionChain
-    from hriml.perception.skeleton_tracker import SkeletonTracker
-
     maps = scn.get("maps", "cnn")
     if maps not in ("cnn", "ground_truth"):
         raise ValueError(f"scenario.maps: expected cnn or ground_truth, got {maps!r}")
@@ -215,7 +209,7 @@ def _quality(hook: ChainPerception, n_ops: int, operator_ids: set) -> dict:
     fr = [f["false_people"] for f in hook.frames if not f["registration"]]
     out["false_people_per_frame"] = float(np.mean(fr)) if fr else float("nan")
     switches, correct = 0, []
-    for i, g in rows.groupby("person"):
+    for _, g in rows.groupby("person"):
         ids = g.loc[g["matched"], "id"].astype(int).tolist() if "id" in g else []
         switches += sum(a != b for a, b in zip(ids, ids[1:]))
         main = pd.Series(ids).mode().iloc[0] if ids else None  # the id this person mostly had
@@ -247,10 +241,9 @@ _TASK_KEYS = {"safety": ("safety_rate", "trajectories", "contacts", "timeouts", 
 
 
 def _figures(out: Path, stats: pd.DataFrame, hook: ChainPerception, oracle: bool) -> list[Path]:
-    from hriml.models.pose3d import limbs_of
-    from hriml.sim.report import _mpl
+    from hriml.models.pose3d import limbs_of  # the CNN's module brings torch: figures only
 
-    plt = _mpl()
+    plt = pyplot()
     figs = []
     s = stats.set_index("stage")["mean_ms"]
     parts = [(n, v) for n, v in s.items() if not n.startswith(("chain total", "end-to-end", "render"))]
@@ -299,10 +292,43 @@ def _figures(out: Path, stats: pd.DataFrame, hook: ChainPerception, oracle: bool
 # ------------------------------------------------------------------------------------------ the replay
 def perception_replay(cfg) -> dict:
     """The ``multihuman_perception`` scenario of ``hriml-replay`` (see the module docstring)."""
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import OmegaConf
+    scn, task, n_ops = _scenario(cfg)
+    threads = int(scn.get("threads") or cfg.get("threads") or 1)
+    import torch  # the CNN's and the chain's threads: torch is loaded for the run, not for the module
 
-    from hriml.sim.report import write_table
+    torch.set_num_threads(threads)
+    chain = build_chain(scn, n_ops)  # errors (no model, bad path) before any work
+    camera = _camera(scn)
+    out = _out_dir(cfg)
+    kw = _task_kwargs(scn)
+    t_start = time.perf_counter()
+    label = f"chain ({scn.get('maps', 'cnn')})"
+    runs, ticks, hooks = _run_seeds(task, scn, chain, camera, kw, n_ops, label)
+    table = _results_table(runs, task)
+    atomic_write_text(out / "ticks.csv", ticks.to_csv(index=False))
+    stats = _stats(ticks[~ticks["registration"]] if len(ticks) else ticks)
+    write_table(table, out, "results", f"Multi-human task {task}: noisy truth vs the perception chain",
+                _results_notes(scn, task, n_ops, kw, label))
+    write_table(stats, out, "timing", f"Per-frame time of each stage: {task}, {label}",
+                _timing_notes(scn, table, kw, label, threads))
+    figures = []
+    if cfg.get("figures", True) and len(stats):
+        figures = _figures(out, stats, hooks[-1], scn.get("maps") == "ground_truth")
+    seconds = time.perf_counter() - t_start
+    summary = _summary(scn, task, n_ops, seconds, out, table, stats, figures)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
+    if cfg.get("mlflow"):
+        summary["mlflow_run_id"] = _log_mlflow(scn, table, stats, out)
+        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
+    log.info("%s\n\n%s", (out / "results.md").read_text(), (out / "timing.md").read_text())
+    log.info("results in %s (%.1f s)", out, seconds)
+    return summary
+
+
+def _scenario(cfg) -> tuple[dict, str, int]:
+    """The scenario config as a dict, checked (no unknown key, a known task, an action model when the task has
+    operators); ``(scenario, task, operators)``."""
+    from omegaconf import OmegaConf  # hydra's config library: only a replay run has a config
 
     scn = OmegaConf.to_container(cfg.scenario, resolve=True)
     unknown = sorted(set(scn) - SCENARIO_KEYS)
@@ -317,23 +343,39 @@ def perception_replay(cfg) -> dict:
         raise ValueError(f"scenario.task={task} has {n_ops} operator(s), identified by T-pose (seed §3.4): pass "
                          "scenario.action_model=<action_classifier.pt of train_action> (or scenario.operators=0: "
                          "every perceived person is then an obstacle)")
-    threads = int(scn.get("threads") or cfg.get("threads") or 1)
-    import torch
+    return scn, task, n_ops
 
-    torch.set_num_threads(threads)
-    chain = build_chain(scn, n_ops)  # errors (no model, bad path) before any work
+
+def _camera(scn: dict):
+    """The scenario's camera (``scenario.camera``; defaults: :func:`multihuman_camera`'s)."""
     cam = scn.get("camera") or {}
-    camera = multihuman_camera(cam.get("eye", CAMERA_EYE), cam.get("target", CAMERA_TARGET),
-                               cam.get("image_size", (455, 256)), cam.get("hfov_deg", 90.0))
+    return multihuman_camera(cam.get("eye", CAMERA_EYE), cam.get("target", CAMERA_TARGET),
+                             cam.get("image_size", (455, 256)), cam.get("hfov_deg", 90.0))
+
+
+def _out_dir(cfg) -> Path:
+    """The run folder (``out_dir``, else Hydra's output folder), created, with the resolved ``config.yaml``."""
+    from hydra.core.hydra_config import HydraConfig  # hydra: only a replay run has a run folder
+    from omegaconf import OmegaConf  # hydra's config library: only a replay run has a config
+
     out = Path(cfg.out_dir) if cfg.get("out_dir") else Path(HydraConfig.get().runtime.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    kw = {"n_trajectories": int(scn.get("n_trajectories", 6)), "n_blocks": int(scn.get("n_blocks", 2)),
-          "max_time_s": float(scn.get("max_time_s", 120.0)), "perception_hz": float(scn.get("perception_hz", 10.0)),
-          "perception_noise_m": float(scn.get("perception_noise_m", 0.02))}
-    t_start = time.perf_counter()
+    return out
+
+
+def _task_kwargs(scn: dict) -> dict:
+    """``run_task``'s keyword arguments common to both runs of a seed."""
+    return {"n_trajectories": int(scn.get("n_trajectories", 6)), "n_blocks": int(scn.get("n_blocks", 2)),
+            "max_time_s": float(scn.get("max_time_s", 120.0)), "perception_hz": float(scn.get("perception_hz", 10.0)),
+            "perception_noise_m": float(scn.get("perception_noise_m", 0.02))}
+
+
+def _run_seeds(task: str, scn: dict, chain, camera, kw: dict, n_ops: int,
+               label: str) -> tuple[pd.DataFrame, pd.DataFrame, list[ChainPerception]]:
+    """Per seed, the task with the noisy-truth reference and with the chain; ``(one row of metrics per run, the
+    chain's ticks of every seed, the hooks)``."""
     results, all_ticks, hooks = [], [], []
-    label = f"chain ({scn.get('maps', 'cnn')})"
     for seed in [int(s) for s in scn.get("seeds", [0])]:
         ref = run_task(task, seed=seed, **kw)
         results.append({"perception": "noisy truth (reference)", "seed": seed, **ref.metrics, "seconds": ref.seconds,
@@ -347,7 +389,13 @@ def perception_replay(cfg) -> dict:
         log.info("%s seed %d, %s: %s %s (%.1f s)", task, seed, label, res.metrics, q, res.seconds)
         all_ticks.append(pd.DataFrame(res.ticks).assign(seed=seed))
         hooks.append(hook)
-    df = pd.DataFrame(results)
+    ticks = pd.concat(all_ticks, ignore_index=True) if all_ticks else pd.DataFrame()
+    return pd.DataFrame(results), ticks, hooks
+
+
+def _results_table(df: pd.DataFrame, task: str) -> pd.DataFrame:
+    """One row per perception: the task's metrics and the perception quality, mean over the seeds (counts summed,
+    the closest distance the minimum)."""
     keys = _TASK_KEYS["safety" if task.startswith("safety") else "collab"]
     qkeys = ("mpjpe_mm", "found_pct", "found_in_view_pct", "false_people_per_frame", "id_switches",
              "operators_identified", "operators_expected", "operator_id_correct_pct")
@@ -361,10 +409,11 @@ def perception_replay(cfg) -> dict:
             table[c] = df.groupby("perception", sort=False)[c].sum(min_count=1).to_numpy()
     if "closest_m" in df:
         table["closest_m"] = df.groupby("perception", sort=False)["closest_m"].min().to_numpy()
-    ticks = pd.concat(all_ticks, ignore_index=True) if all_ticks else pd.DataFrame()
-    atomic_write_text(out / "ticks.csv", ticks.to_csv(index=False))
-    task_ticks = ticks[~ticks["registration"]] if len(ticks) else ticks
-    stats = _stats(task_ticks)
+    return table
+
+
+def _results_notes(scn: dict, task: str, n_ops: int, kw: dict, label: str) -> list[str]:
+    """The notes under ``results.md``: the two perceptions compared and how quality is scored."""
     sigma = kw["perception_noise_m"]
     notes = [f"task {task}, seeds {list(scn.get('seeds', [0]))}; both runs per seed draw the same random numbers for "
              "the people's scripts (they diverge once the robot behaves differently)",
@@ -383,10 +432,12 @@ def perception_replay(cfg) -> dict:
              "maps=ground_truth is an oracle (maps encoded from the rendered truth): it isolates the CNN's share"]
     if n_ops:
         notes.append(f"registration: {scn.get('registration_s', 2.0)} s before the task, the operators in T-pose")
-    write_table(table, out, "results", f"Multi-human task {task}: noisy truth vs the perception chain", notes)
-    rtf = {r["perception"]: r["real_time_factor"] for r in table.to_dict("records")}
-    from hriml.runtime.bench import cpu_model
+    return notes
 
+
+def _timing_notes(scn: dict, table: pd.DataFrame, kw: dict, label: str, threads: int) -> list[str]:
+    """The notes under ``timing.md``: the machine, what the latency spans, the real-time factors."""
+    rtf = {r["perception"]: r["real_time_factor"] for r in table.to_dict("records")}
     tnotes = [f"per task frame (perception tick at {kw['perception_hz']:g} Hz), {label}; ms wall clock on "
               f"{cpu_model()} ({os.cpu_count()} logical CPUs), {threads} thread(s) for ONNX Runtime / torch",
               "end-to-end latency = chain total (frame -> people, operators) + the robot's control step on that "
@@ -396,26 +447,20 @@ def perception_replay(cfg) -> dict:
               "seed Table IV (GPU): estimation 27-28 ms, recognition 0.5-3.3 ms, tracking 2.9-3.6 ms"]
     if scn.get("maps") == "ground_truth":
         tnotes.append("maps=ground_truth: 'cnn' is the time to encode the truth's maps, not a network's")
-    write_table(stats, out, "timing", f"Per-frame time of each stage: {task}, {label}", tnotes)
-    figures = []
-    if cfg.get("figures", True) and len(stats):
-        figures = _figures(out, stats, hooks[-1], scn.get("maps") == "ground_truth")
-    seconds = time.perf_counter() - t_start
+    return tnotes
+
+
+def _summary(scn: dict, task: str, n_ops: int, seconds: float, out: Path, table: pd.DataFrame, stats: pd.DataFrame,
+             figures: list[Path]) -> dict:
+    """``summary.json``: the scenario, the results table, the end-to-end latency and the figures."""
     lat = stats.set_index("stage") if len(stats) else None
-    summary = {"scenario": scn.get("name", "multihuman_perception"), "task": task, "maps": scn.get("maps", "cnn"),
-               "pose3d_model": scn.get("pose3d_model"), "action_model": scn.get("action_model"),
-               "seeds": list(scn.get("seeds", [0])), "operators": n_ops, "seconds": seconds, "out": str(out),
-               "results": table.to_dict("records"),
-               "latency_ms": None if lat is None else {k: float(lat.loc["end-to-end (frame -> command)", k])
-                                                       for k in ("mean_ms", "median_ms", "p95_ms")},
-               "figures": [str(f) for f in figures]}
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
-    if cfg.get("mlflow"):
-        summary["mlflow_run_id"] = _log_mlflow(scn, table, stats, out)
-        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
-    log.info("%s\n\n%s", (out / "results.md").read_text(), (out / "timing.md").read_text())
-    log.info("results in %s (%.1f s)", out, seconds)
-    return summary
+    return {"scenario": scn.get("name", "multihuman_perception"), "task": task, "maps": scn.get("maps", "cnn"),
+            "pose3d_model": scn.get("pose3d_model"), "action_model": scn.get("action_model"),
+            "seeds": list(scn.get("seeds", [0])), "operators": n_ops, "seconds": seconds, "out": str(out),
+            "results": table.to_dict("records"),
+            "latency_ms": None if lat is None else {k: float(lat.loc["end-to-end (frame -> command)", k])
+                                                    for k in ("mean_ms", "median_ms", "p95_ms")},
+            "figures": [str(f) for f in figures]}
 
 
 def _key(s: str) -> str:
@@ -425,7 +470,7 @@ def _key(s: str) -> str:
 def _log_mlflow(scn: dict, table: pd.DataFrame, stats: pd.DataFrame, out: Path) -> str | None:
     """One run of experiment ``hriml-replay``: parameters, the results' numbers per perception, the stages'
     mean / p95 ms, the run folder's files."""
-    from hriml.training.tracking import log_replay_run
+    from hriml.training.tracking import log_replay_run  # hydra + the MLflow client: only a logged run needs them
 
     params = {k: scn.get(k) for k in ("task", "maps", "pose3d_model", "action_model", "operators", "seeds",
                                       "perception_hz")}

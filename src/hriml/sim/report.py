@@ -22,10 +22,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from hriml.files import atomic_write_text
+from hriml.tables import pyplot
 
-__all__ = ["records_frame", "rmse_table", "reaction_table", "timing_table", "write_table",
-           "plot_hand_following", "plot_reactions"]
+__all__ = ["records_frame", "rmse_table", "reaction_table", "timing_table", "plot_hand_following", "plot_reactions"]
 
 _DIRECTIONS = (("X", "rmse_x"), ("Y", "rmse_y"), ("Z", "rmse_z"), ("Overall", "rmse"))
 
@@ -97,30 +96,11 @@ def timing_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def write_table(df: pd.DataFrame, out: Path, stem: str, title: str, notes: list[str] | None = None,
-                floatfmt: str = ".4g") -> None:
-    """``<stem>.csv`` and ``<stem>.md`` (a title, the table, notes), both written atomically."""
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / f"{stem}.csv", df.to_csv(index=False))
-    md = [f"# {title}", "", df.to_markdown(index=False, floatfmt=floatfmt), ""]
-    md += [f"- {n}" for n in (notes or [])]
-    atomic_write_text(out / f"{stem}.md", "\n".join(md) + "\n")
-
-
-def _mpl():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_hand_following(records, path: Path, variant: str, reference: str = "zero_velocity",
                         window_s: float = 12.0) -> Path:
     """Fig. 5: top, the hand (green) and the end effector of every predictor along X, Y (depth) and Z over the
     first ``window_s`` s of motion; below, the distribution of the tracking error over all traced runs."""
-    plt = _mpl()
+    plt = pyplot()
     traced = [r for r in records if r.variant == variant and r.trace is not None]
     if not traced:
         raise ValueError(f"plot_hand_following: no traced run of variant {variant!r}")
@@ -168,7 +148,7 @@ def plot_hand_following(records, path: Path, variant: str, reference: str = "zer
 
 def plot_reactions(table: pd.DataFrame, path: Path, title: str) -> Path:
     """Reaction time per plane and predictor (bars, SD whiskers), the true crossing as a black tick."""
-    plt = _mpl()
+    plt = pyplot()
     spaces = list(dict.fromkeys(table["space"]))
     preds = list(dict.fromkeys(table["predictor"]))
     fig, ax = plt.subplots(figsize=(8, 4.2))

@@ -25,12 +25,13 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from hriml.data.guided import guided_poses
+from hriml.data.worker import person_in_front
 from hriml.sensing import DepthNoise, DetectorModel, ThermalDepthRig
 from hriml.sim.follower import PointFollower
 from hriml.sim.loop import StageTimes, reference_stream, tick_times
@@ -144,7 +145,8 @@ class Scenario:
         det = _kwargs(DetectorModel, rig.pop("detector", None), "scenario.rig.detector")
         noise = _kwargs(DepthNoise, rig.pop("depth_noise", None), "scenario.rig.depth_noise")
         try:
-            self.rig = ThermalDepthRig(layout=self.layout, detector=det, depth_noise=noise, seed=self.seed, **rig)
+            self.rig = ThermalDepthRig(layout=self.layout, detector=det, depth_noise=noise, seed=self.seed,
+                                       calibration_motion=person_in_front, **rig)
         except TypeError as e:
             raise ValueError(f"scenario.rig: {e}") from None
         t0 = time.perf_counter()
@@ -184,7 +186,7 @@ class Scenario:
             raise ValueError(f"{self.name}: unknown variants {unknown}; expected some of {self.variants}")
         reps = self.repetitions if repetitions is None else int(repetitions)
         records: list[RunRecord] = []
-        for vi, variant in enumerate(variants):
+        for variant in variants:
             vi_all = self.variants.index(variant)
             for rep in range(reps):
                 body_seed, sensor_seed = self._seed(vi_all, rep)
@@ -199,7 +201,8 @@ class Scenario:
                     t3 = time.perf_counter()
                     metrics, trace = self._control(variant, ref, t_hi, poses_hi, info, keep_trace=rep < trace_reps)
                     t4 = time.perf_counter()
-                    metrics.update(n_fallback_ticks=ref.n_fallback, n_held_ticks=ref.n_held, ok_share=float(ref.ok.mean()),
+                    metrics.update(n_fallback_ticks=ref.n_fallback, n_held_ticks=ref.n_held,
+                                   ok_share=float(ref.ok.mean()),
                                    first_refusal=ref.first_error or "")
                     times = StageTimes(sim_s=float(t_hi[-1] - t_hi[0]), truth_s=t1 - t0, sensing_s=t2 - t1,
                                        prediction_s=ref.seconds, control_s=t4 - t3, n_frames=len(obs.capture_t),

@@ -7,8 +7,8 @@ One function, :func:`evaluate_forecaster`, is used by ``hriml-train`` (test spli
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -81,7 +81,7 @@ def evaluate_forecaster(
         methods["model"] = forecaster
     if baselines:
         for name, f in BASELINES.items():
-            methods[name] = (lambda f: lambda p: f(p, t_out))(f)
+            methods[name] = lambda p, f=f: f(p, t_out)
     methods.update(others or {})  # more rows: fitted baselines (damped velocity, ridge), other models
     layout = ds.layout
     rows, joints, files, examples = [], [], [], {}
@@ -207,16 +207,17 @@ def _write_breakdowns(result: dict, out_dir: Path, fps: float, relative: str) ->
             continue
         atomic_write_text(out_dir / f"{name}.csv", df.to_csv(index=False))
         md = [f"# {title} (mm) at {', '.join(f'{ms} ms' for ms in HORIZONS_MS)}", "",
-              "world: world frame; " + relative, "", _at_horizons(df, keys, fps).to_markdown(index=False, floatfmt=".1f"), ""]
+              "world: world frame; " + relative, "",
+              _at_horizons(df, keys, fps).to_markdown(index=False, floatfmt=".1f"), ""]
         atomic_write_text(out_dir / f"{name}.md", "\n".join(md))
 
 
 def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joint: str = "r_wrist") -> list[Path]:
     """Figures: true vs predicted wrist trajectories on a few test windows, and error vs horizon."""
-    import matplotlib
+    import matplotlib  # figures only: evaluation.figures=false and the tables run without it
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # figures only (see above)
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -30,8 +30,8 @@ class ForecastModule(L.LightningModule):
     term: that weight times the same error of the frame-to-frame differences of the prediction (Guo et al. 2023,
     Eq. 3). ``mirror`` (training only) mirrors half of each batch left-right in the body frame (x -> -x, left and
     right joints swapped), which doubles the motion a small real data set shows. A mixture-output network
-    (``output: gmm``, for beam search) adds ``nll_weight`` times the mixture NLL. Adam at the seed's lr, decayed by a cosine schedule over
-    ``max_steps`` unless ``scheduler="none"``.
+    (``output: gmm``, for beam search) adds ``nll_weight`` times the mixture NLL. Adam at the seed's lr, decayed by
+    a cosine schedule over ``max_steps`` unless ``scheduler="none"``.
     Validation logs MPJPE in mm at the seed's horizons (``val/mpjpe_mm_1000`` selects the best checkpoint).
 
     Every hyper-parameter is checked here, so a config and a checkpoint are held to the same rules; ``net``

@@ -1,10 +1,7 @@
 """Training and evaluating the multi-person 3D pose CNN (seed 002 §3.3, §5.1): ``hriml-train task=pose3d``.
 
-- :class:`SceneFrames` / :class:`Pose3DDataModule`: rendered synthetic scenes (:mod:`hriml.data.scenes`),
-  1-4 people each, split by scene seed (train, val and test scenes never share a seed, so they differ in
-  people, bodies, placements and motion). Images (depth, thermal) are rendered once at ``setup`` and kept as
-  float16; the targets (:func:`hriml.data.pose3d_targets.encode_targets`, 3 ms a frame) are encoded when a
-  frame is drawn.
+- The data: :class:`~hriml.data.pose3d_frames.SceneFrames` / :class:`~hriml.data.pose3d_frames.Pose3DDataModule`
+  (rendered synthetic scenes, 1-4 people each, split by scene seed).
 - :class:`Pose3DModule`: :class:`~hriml.models.pose3d.Pose3DNet` under the loss of Eq. 6
   (:func:`~hriml.models.pose3d.pose3d_loss`, weights ``w_2d``, ``w_loc``, ``w_sup``), Adam with cosine decay.
   Validation: the loss, and the MPJPE of Algorithm 1 on the network's maps (``val/mpjpe_mm``), which picks
@@ -14,11 +11,11 @@
   (Hungarian, on the mean pixel distance of their joints; a pair further than ``match_px`` apart is no
   match). Per true person: matched or not, MPJPE (mm, camera frame, all 15 joints, visible or not),
   root-relative MPJPE (neck aligned), and the MPJPE of its visible and of its hidden joints.
-- :func:`train_pose3d`: the whole run of ``hriml-train task=pose3d``; :func:`report_pose3d` its tables and
-  figures (re-run on a finished run with ``python -m hriml.training.pose3d_module <run>``);
+- :func:`report_pose3d`: the tables and figures of a ``hriml-train task=pose3d`` run
+  (:class:`hriml.training.tasks.Pose3DTask`; re-run on a finished run with ``hriml-bench pose3d-reevaluate <run>``);
   :func:`load_pose3d_net` rebuilds the network from a checkpoint (``torch.load(weights_only=True)``).
 
-Hand-written: the data module and the evaluation protocol (matching, occlusion split) are this project's;
+Hand-written: the evaluation protocol (matching, occlusion split) is this project's;
 the assignment is scipy's ``linear_sum_assignment``.
 """
 
@@ -33,21 +30,25 @@ import lightning as L
 import numpy as np
 import pandas as pd
 import torch
-from torch.utils.data import DataLoader, Dataset
+from scipy.optimize import linear_sum_assignment
 
 from hriml import kinds
-from hriml.data.pose3d_targets import encode_targets
-from hriml.data.scenes import OCCLUSION_BINS, SceneCamera, make_scene_sequence, occlusion_level, render
+from hriml.data.pose3d_frames import SceneFrames
+from hriml.data.scenes import OCCLUSION_BINS, occlusion_level
+from hriml.files import atomic_write, atomic_write_text
 from hriml.models.pose3d import Pose3DNet, limbs_of, pose3d_loss
+from hriml.perception.pose3d_inference import associate
+from hriml.perception.skeleton_tracker import mean_joint_distances
+from hriml.tables import write_table
+from hriml.training.checkpoint import load_checkpoint
 from hriml.training.metrics import check_loss
 
-__all__ = ["MODEL_KIND", "SceneFrames", "Pose3DDataModule", "Pose3DModule", "evaluate_pose3d", "match_people",
-           "summarise", "order_comparison", "train_pose3d", "report_pose3d", "load_pose3d_net", "occlusion_bin"]
+__all__ = ["MODEL_KIND", "Pose3DModule", "evaluate_pose3d", "match_people", "summarise", "order_comparison",
+           "report_pose3d", "load_pose3d_net", "occlusion_bin"]
 
 log = logging.getLogger("hriml.train")
 
 MODEL_KIND = kinds.POSE3D
-_SPLIT_OFFSET = {"train": 0, "val": 500_000, "test": 900_000}  # scene seeds of each split never overlap
 
 
 def occlusion_bin(level: float) -> str:
@@ -56,91 +57,6 @@ def occlusion_bin(level: float) -> str:
         if lo < level <= hi:
             return name
     return "none"
-
-
-class SceneFrames(Dataset):
-    """Rendered frames of ``n_scenes`` synthetic scenes: ``(image (C, H, W) float32, targets dict)``.
-
-    Scene ``i`` has ``people[i % len(people)]`` people and scene seed ``seed + offset + i``; its frames are
-    ``frames_per_scene`` frames at ``fps`` (one every ``1 / fps`` s). ``channels``: ``depth`` (metres) and/or
-    ``thermal``. ``frames[k]`` also keeps the ground truth (``joints_2d``, ``joints_3d``, ``visible``).
-    """
-
-    def __init__(self, n_scenes: int, frames_per_scene: int = 8, fps: float = 2.0, people=(1, 2, 3, 4),
-                 seed: int = 0, split: str = "train", channels=("depth", "thermal"), camera: SceneCamera | None = None,
-                 progress: bool = False, t_pose_share: float = 0.0):
-        if n_scenes < 1 or frames_per_scene < 1:
-            raise ValueError(f"SceneFrames: n_scenes and frames_per_scene must be >= 1, got {n_scenes}, "
-                             f"{frames_per_scene}")
-        people = [int(p) for p in people]
-        if not people or any(not 1 <= p <= 4 for p in people):
-            raise ValueError(f"SceneFrames: people must be counts in 1..4, got {people}")
-        bad = [c for c in channels if c not in ("depth", "thermal")]
-        if bad or not channels:
-            raise ValueError(f"SceneFrames: channels must be a non-empty subset of [depth, thermal], got "
-                             f"{list(channels)}")
-        if split not in _SPLIT_OFFSET:
-            raise ValueError(f"SceneFrames: split must be one of {list(_SPLIT_OFFSET)}, got {split!r}")
-        self.channels = tuple(channels)
-        self.camera = camera or SceneCamera.default()
-        W, H = self.camera.image_size
-        self.map_hw = Pose3DNet.map_size(H, W)
-        self.limbs = limbs_of()
-        self.images, self.frames = [], []
-        t0 = time.perf_counter()
-        for i in range(n_scenes):
-            n = people[i % len(people)]
-            sseed = seed + _SPLIT_OFFSET[split] + i
-            sc = make_scene_sequence(n, frames_per_scene / fps, fps=fps, seed=sseed, camera=self.camera,
-                                     t_pose_share=t_pose_share)
-            for k in range(min(frames_per_scene, sc.n_frames)):
-                r = render(sc, k)
-                self.images.append(np.stack([r[c] for c in self.channels]).astype(np.float16))
-                self.frames.append({"scene": i, "frame": k, "n_people": n, "joints_2d": r["joints_2d"],
-                                    "joints_3d": r["joints_3d"], "visible": r["visible"]})
-            if progress and (i + 1) % max(1, n_scenes // 5) == 0:
-                log.info("rendering %s scenes: %d / %d (%.0f s)", split, i + 1, n_scenes, time.perf_counter() - t0)
-
-    def __len__(self) -> int:
-        return len(self.images)
-
-    def targets(self, k: int) -> dict:
-        f = self.frames[k]
-        return encode_targets(f["joints_2d"], f["joints_3d"], f["visible"], self.limbs, self.map_hw)
-
-    def __getitem__(self, k: int):
-        t = self.targets(k)
-        return torch.from_numpy(self.images[k].astype(np.float32)), {n: torch.from_numpy(v) for n, v in t.items()}
-
-
-class Pose3DDataModule(L.LightningDataModule):
-    """Train / val / test :class:`SceneFrames` (see the module doc); ``batch_size`` frames a step."""
-
-    def __init__(self, train_scenes: int = 240, val_scenes: int = 12, test_scenes: int = 48,
-                 frames_per_scene: int = 8, fps: float = 2.0, people=(1, 2, 3, 4), seed: int = 0,
-                 batch_size: int = 8, channels=("depth", "thermal"), t_pose_share: float = 0.0):
-        super().__init__()
-        self.kw = {"frames_per_scene": frames_per_scene, "fps": fps, "people": tuple(people), "seed": seed,
-                   "channels": tuple(channels), "t_pose_share": float(t_pose_share)}
-        self.n = {"train": train_scenes, "val": val_scenes, "test": test_scenes}
-        self.batch_size = int(batch_size)
-        self._sets: dict[str, SceneFrames] = {}
-
-    def dataset(self, split: str) -> SceneFrames:
-        if split not in self._sets:
-            self._sets[split] = SceneFrames(self.n[split], split=split, progress=True, **self.kw)
-        return self._sets[split]
-
-    def setup(self, stage: str | None = None) -> None:
-        if stage in (None, "fit"):
-            self.dataset("train"), self.dataset("val")
-
-    def train_dataloader(self):
-        return DataLoader(self.dataset("train"), batch_size=self.batch_size, shuffle=True, drop_last=True,
-                          generator=torch.Generator().manual_seed(int(self.kw["seed"])))
-
-    def val_dataloader(self):
-        return DataLoader(self.dataset("val"), batch_size=self.batch_size, shuffle=False)
 
 
 class Pose3DModule(L.LightningModule):
@@ -209,10 +125,6 @@ def match_people(true_2d: np.ndarray, true_ok: np.ndarray, pred_2d: np.ndarray, 
     """Pairs ``(true person, predicted person)``: Hungarian assignment (scipy) on the mean pixel distance over
     the joints both have (``true_ok``: inside the image; ``pred_ok``: detected); pairs sharing no joint or
     further than ``match_px`` apart are dropped."""
-    from scipy.optimize import linear_sum_assignment
-
-    from hriml.perception.skeleton_tracker import mean_joint_distances
-
     if len(true_2d) == 0 or len(pred_2d) == 0:
         return []
     C = mean_joint_distances(true_2d, pred_2d, true_ok, pred_ok)
@@ -223,8 +135,6 @@ def match_people(true_2d: np.ndarray, true_ok: np.ndarray, pred_2d: np.ndarray, 
 
 def _records_from_maps(maps: dict, frames: list[dict], K: np.ndarray, orders=("depth", "paf"),
                        match_px: float = 20.0, root: int = 1, timings: list | None = None) -> pd.DataFrame:
-    from hriml.perception.pose3d_inference import associate
-
     rows = []
     for k, f in enumerate(frames):
         j2, j3, vis = f["joints_2d"], f["joints_3d"], f["visible"]
@@ -317,8 +227,6 @@ def order_comparison(records: pd.DataFrame) -> pd.DataFrame:
 # ------------------------------------------------------------------------------------------ checkpoints
 def load_pose3d_net(path) -> Pose3DNet:
     """The :class:`Pose3DNet` of a ``hriml-train task=pose3d`` checkpoint (``weights_only=True``), eval mode."""
-    from hriml.training.checkpoint import load_checkpoint
-
     ckpt = load_checkpoint(path)
     hp = ckpt.get("hyper_parameters") or {}
     if hp.get("kind") != MODEL_KIND:
@@ -335,13 +243,10 @@ def load_pose3d_net(path) -> Pose3DNet:
 
 # ------------------------------------------------------------------------------------------ the run
 def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3DNet, out: Path) -> list[Path]:
-    import matplotlib
+    import matplotlib  # figures only: training and the tables run without it
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hriml.files import atomic_write
-    from hriml.perception.pose3d_inference import associate
+    import matplotlib.pyplot as plt  # figures only (see above)
 
     out.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -396,75 +301,12 @@ def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3D
     return paths
 
 
-def _check_keys(tc: dict) -> None:
-    """One clear error for an unknown key of the ``pose3d`` config (a ``+key=`` override gets past Hydra)."""
-    import inspect
-
-    blocks = {"data": Pose3DDataModule.__init__, "net": Pose3DNet.__init__, "loss": None, "optim": None,
-              "evaluate": None}
-    allowed = {"loss": {"w_2d", "w_loc", "w_sup"}, "optim": {"lr", "weight_decay", "scheduler"},
-               "evaluate": {"match_px", "figures"}}
-    for name, fn in blocks.items():
-        ok = allowed.get(name) or set(inspect.signature(fn).parameters) - {"self", "seed", "in_channels"}
-        given = tc.get(name)
-        if not isinstance(given, dict):
-            raise ValueError(f"pose3d.{name}: expected a mapping of {sorted(ok)}, got {given!r}")
-        bad = sorted(set(given) - ok)
-        if bad:
-            raise ValueError(f"pose3d.{name}: unknown keys {bad}; expected some of {sorted(ok)}")
-    extra = sorted(set(tc) - set(blocks))
-    if extra:
-        raise ValueError(f"pose3d: unknown keys {extra}; expected {sorted(blocks)}")
-
-
-def train_pose3d(cfg, run_dir: Path) -> dict:
-    """``hriml-train task=pose3d``: train, keep the best checkpoint on ``val/mpjpe_mm``, then
-    :func:`report_pose3d` on the test scenes (its files in ``run_dir``, and the metrics to the MLflow run)."""
-    from omegaconf import OmegaConf
-
-    from hriml.apps.train import _flatten, _resume_path, lightning_trainer, log_run_to_mlflow
-
-    tc = OmegaConf.to_container(cfg.pose3d, resolve=True)
-    _check_keys(tc)
-    data = dict(tc["data"])
-    t0 = time.perf_counter()
-    dm = Pose3DDataModule(**data, seed=int(cfg.seed))
-    dm.setup("fit")
-    K = dm.dataset("train").camera.intrinsics.K
-    net_kw = dict(tc["net"])
-    net_kw["in_channels"] = len(data.get("channels", ("depth", "thermal")))
-    module = Pose3DModule(net=net_kw, K=K.tolist(), **tc["loss"], **tc["optim"])
-    n_params = sum(p.numel() for p in module.net.parameters())
-    log.info("data: %d train / %d val frames (%d / %d scenes of %s people) in %.0f s; Pose3DNet: %d parameters",
-             len(dm.dataset("train")), len(dm.dataset("val")), dm.n["train"], dm.n["val"], list(dm.kw["people"]),
-             time.perf_counter() - t0, n_params)
-    trainer, mlf, callbacks = lightning_trainer(cfg, run_dir)
-    if mlf is not None:
-        flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items() if k != "hydra"}
-        mlf.log_hyperparams({**flat, "n_params": n_params})
-    t_fit = time.perf_counter()
-    trainer.fit(module, datamodule=dm, ckpt_path=_resume_path(cfg, run_dir), weights_only=True)
-    fit_s = time.perf_counter() - t_fit
-    ckpt_cb = next(c for c in callbacks if hasattr(c, "best_model_path"))
-    best = ckpt_cb.best_model_path or str(run_dir / "checkpoints" / "last.ckpt")
-    extra = {"seed": int(cfg.seed), "n_params": n_params, "fit_seconds": fit_s, "steps": int(trainer.global_step)}
-    metrics = report_pose3d(best, run_dir, data, tc["evaluate"], extra, test=dm.dataset("test"))
-    if mlf is not None:
-        files = sorted(run_dir.glob("*.md")) + sorted(run_dir.glob("*.csv")) + [run_dir / "metrics.json",
-                                                                              run_dir / "config.yaml"]
-        metrics = log_run_to_mlflow(mlf, run_dir, metrics, files, sorted((run_dir / "figures").glob("*.png")))
-    return metrics
-
-
 def report_pose3d(ckpt, out: Path, data: dict, evaluate: dict, extra: dict | None = None,
                   test: SceneFrames | None = None) -> dict:
     """Evaluate checkpoint ``ckpt`` on the test scenes of ``data`` (the ``pose3d.data`` config; ``test``: the
     already rendered set) and write ``metrics.json``, ``summary.{csv,md}``, ``by_occlusion.*``,
     ``by_people.*``, ``order_comparison.*``, ``association_time.*``, ``records.csv`` and ``figures/`` into
-    ``out``. Returns the metrics. Re-run on a finished run: ``python -m hriml.training.pose3d_module <run>``."""
-    from hriml.files import atomic_write_text
-    from hriml.sim.report import write_table
-
+    ``out``. Returns the metrics. Re-run on a finished run: ``hriml-bench pose3d-reevaluate <run>``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     net = load_pose3d_net(ckpt)
@@ -489,7 +331,7 @@ def report_pose3d(ckpt, out: Path, data: dict, evaluate: dict, extra: dict | Non
              "true people matched; rel: neck aligned",
              "order depth = Algorithm 1's priority by root depth (the seed); order paf = OpenPose's PAF-score order",
              f"command: hriml-train task=pose3d (config in {out / 'config.yaml'}); re-evaluate: "
-             f"python -m hriml.training.pose3d_module {out}"]
+             f"hriml-bench pose3d-reevaluate {out}"]
     write_table(tables["overall"], out, "summary", "3D pose CNN on the synthetic test scenes", notes)
     write_table(tables["by_occlusion"], out, "by_occlusion", "By occlusion level of the person", notes[:3])
     write_table(tables["by_people"], out, "by_people", "By number of people in the frame", notes[:3])
@@ -513,33 +355,3 @@ def report_pose3d(ckpt, out: Path, data: dict, evaluate: dict, extra: dict | Non
     log.info("test scenes:\n%s\n\n%s", (out / "summary.md").read_text().split("\n\n", 1)[-1],
              (out / "order_comparison.md").read_text().split("\n\n", 1)[-1])
     return metrics
-
-
-def main(argv=None) -> int:
-    """``python -m hriml.training.pose3d_module <run> [--ckpt best.ckpt]``: re-evaluate a finished
-    ``task=pose3d`` run (its ``config.yaml``) with the current association code; rewrites its tables."""
-    import argparse
-
-    from omegaconf import OmegaConf
-
-    ap = argparse.ArgumentParser(prog="python -m hriml.training.pose3d_module", description=main.__doc__)
-    ap.add_argument("run", type=Path, help="a hriml-train task=pose3d run folder")
-    ap.add_argument("--ckpt", type=Path, default=None, help="default: <run>/checkpoints/best.ckpt")
-    a = ap.parse_args(argv)
-    cfg_path = a.run / "config.yaml"
-    if not cfg_path.is_file():
-        ap.error(f"{a.run}: no config.yaml (expected a hriml-train task=pose3d run folder)")
-    cfg = OmegaConf.load(cfg_path)
-    if (cfg.get("task") or {}).get("name") != "pose3d":
-        ap.error(f"{cfg_path}: not a task=pose3d run")
-    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
-    tc = OmegaConf.to_container(cfg.pose3d, resolve=True)
-    old = json.loads((a.run / "metrics.json").read_text()) if (a.run / "metrics.json").is_file() else {}
-    extra = {k: old[k] for k in ("seed", "n_params", "fit_seconds", "steps", "mlflow_run_id") if k in old}
-    report_pose3d(a.ckpt or a.run / "checkpoints" / "best.ckpt", a.run, {**tc["data"], "seed": int(cfg.seed)},
-                  tc["evaluate"], extra)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -3,9 +3,10 @@
 Six QTC_C HMMs, one per (side, timing) of a pass-by encounter (``left``/``right`` x ``early``/``mid``/``late``
 circumvention, 500 ms apart), are trained by Baum-Welch (:class:`hriml.qsr.hmm.QTCClassifier`) on clean,
 motion-capture-like *human-human* pass-bys (:func:`hriml.data.pedestrians.make_passby`, 2 mm per-sample
-noise, ``mocap_jitter_m``), as the seed's models were. They then classify chains made from the *people tracker's output* on simulated robot sensors
-(:mod:`hriml.sensing.people_detectors` -> :class:`hriml.perception.people_tracker.PeopleTracker`) while a
-robot drives straight down a corridor and a person circumvents it, as in the seed's trial. The side of an
+noise, ``mocap_jitter_m``), as the seed's models were. They then classify chains made from the *people tracker's
+output* on simulated robot sensors (:mod:`hriml.sensing.people_detectors` ->
+:class:`hriml.perception.people_tracker.PeopleTracker`) while a robot drives straight down a corridor and a person
+circumvents it, as in the seed's trial. The side of an
 encounter is the side of the most likely of the six models (``decide_side_by: max_model``) or of the larger
 log-sum-exp over each side's three models (``sum``). Accuracy comes with a Clopper-Pearson 95 % interval.
 
@@ -16,7 +17,11 @@ alone) and ``robot_human_tracked`` (the seed's figure: detectors + tracker; seed
 Chains: both agents' 2D trajectories are sampled on a common ``rate_hz`` grid and turned into QTC_C
 states (k = the person, l = the other agent / the robot; :func:`hriml.qsr.qtc.qtc_states` with the
 configured quantisation, validate and collapse). The tracked person is the confirmed track nearest the
-robot, kept while it lives (:func:`follow_person`); frames without one are skipped.
+robot, kept while it lives (:func:`hriml.perception.passby_tracking.follow_person`); frames without one are
+skipped. The corridor and the trajectories' time grid are :mod:`hriml.data.passby_scene`'s.
+
+``hriml-train task=qtc_hmm`` is :class:`hriml.training.tasks.QtcHmmTask`: :func:`run_passby_experiment` into the
+run folder (and an MLflow run).
 """
 
 from __future__ import annotations
@@ -30,6 +35,21 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.special import logsumexp
+from scipy.stats import binomtest
+
+from hriml.data.passby_scene import corridor_clutter, resample, robot_pose_on, time_grid
+from hriml.data.pedestrians import make_passby
+from hriml.files import atomic_write_text
+from hriml.perception.passby_tracking import default_tracker_config, detector_messages, follow_person, make_detectors
+from hriml.perception.people_tracker import PeopleTracker, load_tracker_config
+from hriml.qsr.hmm import PRESETS, QTCHMM, QTCClassifier
+from hriml.qsr.hmm_draw import draw_hmm
+from hriml.qsr.qtc import qtc_states
+
+__all__ = ["SIDES", "TIMINGS", "LABELS", "TEST_SETS", "MOCAP_JITTER_M", "QTCSettings", "PassbySettings", "chain_of",
+           "passby_chain", "tracked_chain", "clopper_pearson", "side_scores", "side_of", "score_set", "confusion",
+           "run_passby_experiment"]
 
 log = logging.getLogger("hriml.qtc_hmm")
 
@@ -67,25 +87,8 @@ class QTCSettings:
         return s
 
 
-def resample(t: np.ndarray, xy: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Linear interpolation of ``xy`` ``(T, 2)`` at times ``t`` onto ``grid`` (inside ``t``'s range)."""
-    return np.column_stack([np.interp(grid, t, xy[:, 0]), np.interp(grid, t, xy[:, 1])])
-
-
-def robot_pose_on(pb, grid: np.ndarray) -> np.ndarray:
-    """The robot's (x, y, yaw) at ``grid`` times (its yaw is constant in a pass-by: driving straight)."""
-    xy = resample(pb.t, pb.robot_pose[:, :2], grid)
-    return np.column_stack([xy, np.interp(grid, pb.t, np.unwrap(pb.robot_pose[:, 2]))])
-
-
-def time_grid(t: np.ndarray, rate_hz: float) -> np.ndarray:
-    return t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate_hz)) + 1) / rate_hz
-
-
 def chain_of(k: np.ndarray, l: np.ndarray, q: QTCSettings, timestamps: np.ndarray | None = None):  # noqa: E741
     """The QTC_C chain (:class:`hriml.qsr.qtc.QTCChain`) of two sampled trajectories."""
-    from hriml.qsr.qtc import qtc_states
-
     return qtc_states(k, l, "qtcc", quantisation_threshold=q.quantisation_threshold, validate=q.validate,
                       collapse=q.collapse, timestamps=timestamps)
 
@@ -96,74 +99,9 @@ def passby_chain(pb, q: QTCSettings) -> np.ndarray:
     return chain_of(resample(pb.t, pb.k, grid), resample(pb.t, pb.l, grid), q).indices()
 
 
-def corridor_clutter(seed: int, length: float = 14.0, half_width: float = 1.5, n: int = 6) -> np.ndarray:
-    """Fixed leg-like clutter along the corridor walls (door frames, bins, chair legs): ``(n, 2)`` world."""
-    rng = np.random.default_rng([seed, 7])
-    x = rng.uniform(-length / 2, length / 2, n)
-    y = np.where(rng.random(n) < 0.5, -1.0, 1.0) * half_width
-    return np.column_stack([x, y])
-
-
-class PersonFollower:
-    """Which track is the person the robot interacts with: among the confirmed tracks moving faster than
-    ``min_speed`` m/s (a static track is clutter or a bystander) and ahead of the robot (within
-    ``ahead_deg`` / 2 of its heading), the nearest, kept while it lives. :meth:`step` reads the tracker after
-    its messages up to a frame's time; ``robot_pose`` is (x, y, yaw), world frame."""
-
-    def __init__(self, min_speed: float = 0.3, ahead_deg: float = 120.0):
-        self.min_speed = float(min_speed)
-        self.half_cos = float(np.cos(np.radians(ahead_deg) / 2))
-        self.followed: int | None = None
-
-    def step(self, tracker, robot_pose: np.ndarray) -> np.ndarray | None:
-        ids, xy, vxy = tracker.arrays()
-        if self.followed is None or self.followed not in ids:
-            rel = xy - robot_pose[:2]
-            dist = np.linalg.norm(rel, axis=1)
-            heading = np.array([np.cos(robot_pose[2]), np.sin(robot_pose[2])])
-            ok = (np.linalg.norm(vxy, axis=1) > self.min_speed) & (rel @ heading >= self.half_cos * dist)
-            self.followed = int(ids[ok][np.argmin(dist[ok])]) if ok.any() else None
-        return None if self.followed is None else xy[int(np.flatnonzero(ids == self.followed)[0])]
-
-
-def feed(tracker, msgs, j: int, t: float) -> int:
-    """Give ``tracker`` the messages ``msgs[j:]`` stamped up to ``t``, then predict it to ``t``; returns the
-    index of the first message left."""
-    while j < len(msgs) and msgs[j].t <= t:
-        m = msgs[j]
-        tracker.add_detections(m.detector, m.t, m.positions)
-        j += 1
-    tracker.predict(float(t))
-    return j
-
-
-def follow_person(tracker, grid: np.ndarray, msgs, robot_pose: np.ndarray) -> np.ndarray:
-    """Run ``tracker`` over the time-ordered detector messages ``msgs`` and read the followed person's
-    position (:class:`PersonFollower`) at every ``grid`` time (``robot_pose`` ``(len(grid), 3)``):
-    ``(len(grid), 2)``, NaN where none."""
-    out = np.full((len(grid), 2), np.nan)
-    follower, j = PersonFollower(), 0
-    for i, tg in enumerate(grid):
-        j = feed(tracker, msgs, j, tg)
-        xy = follower.step(tracker, robot_pose[i])
-        if xy is not None:
-            out[i] = xy
-    return out
-
-
-def detector_messages(pb, detectors, clutter: np.ndarray, seed: int):
-    """Every detector's messages of a robot-human pass-by, merged in time order."""
-    from hriml.sensing.people_detectors import detect, merge_streams
-
-    streams = [detect(spec, pb.t, pb.k[None], pb.robot_pose, clutter=clutter, seed=np.random.default_rng([seed, i]))
-               for i, spec in enumerate(detectors)]
-    return merge_streams(*streams)
-
-
-def tracked_chain(pb, tracker_cfg, detectors, q: QTCSettings, seed: int, clutter: np.ndarray) -> tuple[np.ndarray, dict]:
+def tracked_chain(pb, tracker_cfg, detectors, q: QTCSettings, seed: int,
+                  clutter: np.ndarray) -> tuple[np.ndarray, dict]:
     """QTC_C indices of a robot-human pass-by as the robot perceives it (detectors -> tracker), and stats."""
-    from hriml.perception.people_tracker import PeopleTracker
-
     grid = time_grid(pb.t, q.rate_hz)
     robot = resample(pb.t, pb.l, grid)
     msgs = detector_messages(pb, detectors, clutter, seed)
@@ -179,20 +117,8 @@ def tracked_chain(pb, tracker_cfg, detectors, q: QTCSettings, seed: int, clutter
     return chain_of(person[ok], robot[ok], q, timestamps=grid[ok]).indices(), stats
 
 
-def _detectors(names) -> list:
-    from hriml.sensing.people_detectors import LegDetector, UpperBodyDetector
-
-    make = {"leg_detector": LegDetector, "upper_body_detector": UpperBodyDetector}
-    bad = [n for n in names if n not in make]
-    if bad or not names:
-        raise ValueError(f"qtc_hmm.detectors: expected a non-empty list of {sorted(make)}, got {list(names)}")
-    return [make[n]() for n in names]
-
-
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     """Exact binomial confidence interval of a proportion (scipy.stats.binomtest)."""
-    from scipy.stats import binomtest
-
     if n == 0:
         return (np.nan, np.nan)
     ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
@@ -202,8 +128,6 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
 def side_scores(ll: np.ndarray, labels: list[str], how: str) -> np.ndarray:
     """Per chain, the score of each side in ``SIDES`` order, ``(N, 2)``, from log-likelihoods ``(N, M)`` of the
     models ``labels``: the side's best model (``max_model``) or the log-sum-exp over its models (``sum``)."""
-    from scipy.special import logsumexp
-
     agg = {"max_model": np.max, "sum": logsumexp}.get(how)
     if agg is None:
         raise ValueError(f"qtc_hmm.decide_side_by: expected max_model or sum, got {how!r}")
@@ -247,76 +171,101 @@ def confusion(truth: list[str], pred: list[str], labels) -> pd.DataFrame:
     return C
 
 
-def run_passby_experiment(cfg_q: dict, seed: int, out_dir: Path) -> dict:
-    """Train the six HMMs and score the three test sets; write the run folder's files; return metrics."""
-    from hriml.data.pedestrians import make_passby
-    from hriml.files import atomic_write_text
-    from hriml.perception.people_tracker import load_tracker_config
-    from hriml.qsr.hmm import PRESETS, QTCHMM, QTCClassifier
-    from hriml.qsr.hmm_draw import draw_hmm
+@dataclass(frozen=True)
+class PassbySettings:
+    """The checked ``qtc_hmm`` config of :func:`run_passby_experiment` (see ``conf/task/qtc_hmm.yaml``)."""
 
-    unknown = sorted(set(cfg_q) - _KNOWN)
-    if unknown:
-        raise ValueError(f"qtc_hmm: unknown keys {unknown}; expected some of {sorted(_KNOWN)}")
-    preset = cfg_q.get("preset", "seed")
-    if preset not in PRESETS:
-        raise ValueError(f"qtc_hmm.preset: expected one of {sorted(PRESETS)}, got {preset!r}")
-    q = QTCSettings.from_dict(cfg_q.get("qtc"))
-    n_train, n_test = int(cfg_q.get("n_train_per_class", 175)), int(cfg_q.get("n_test_per_class", 25))
-    if n_train < 1 or n_test < 1:
-        raise ValueError("qtc_hmm.n_train_per_class and n_test_per_class must be >= 1")
-    how = cfg_q.get("decide_side_by", "max_model")
-    side_of(np.zeros((1, len(LABELS))), list(LABELS), how)  # validates `how` before the work
-    tracker_cfg = load_tracker_config(cfg_q.get("tracker") or _default_tracker())
-    detectors = _detectors(cfg_q.get("detectors") or ["leg_detector", "upper_body_detector"])
-    bw = {k: v for k, v in (cfg_q.get("baum_welch") or {}).items() if v is not None}
+    preset: str
+    params: object  # the HMMs' parameters: the preset's, with the configured Baum-Welch stop
+    q: QTCSettings
+    n_train: int
+    n_test: int
+    how: str
+    tracker_cfg: object
+    detectors: list
+    jitter: float | None
+    clutter: bool
+
+    @classmethod
+    def from_dict(cls, cfg_q: dict) -> PassbySettings:
+        """Check ``cfg_q`` (one ``ValueError`` naming the first bad key) and fill in the defaults."""
+        unknown = sorted(set(cfg_q) - _KNOWN)
+        if unknown:
+            raise ValueError(f"qtc_hmm: unknown keys {unknown}; expected some of {sorted(_KNOWN)}")
+        preset = cfg_q.get("preset", "seed")
+        if preset not in PRESETS:
+            raise ValueError(f"qtc_hmm.preset: expected one of {sorted(PRESETS)}, got {preset!r}")
+        q = QTCSettings.from_dict(cfg_q.get("qtc"))
+        n_train, n_test = int(cfg_q.get("n_train_per_class", 175)), int(cfg_q.get("n_test_per_class", 25))
+        if n_train < 1 or n_test < 1:
+            raise ValueError("qtc_hmm.n_train_per_class and n_test_per_class must be >= 1")
+        how = cfg_q.get("decide_side_by", "max_model")
+        side_of(np.zeros((1, len(LABELS))), list(LABELS), how)  # validates `how` before the work
+        tracker_cfg = load_tracker_config(cfg_q.get("tracker") or default_tracker_config())
+        detectors = make_detectors(cfg_q.get("detectors") or ["leg_detector", "upper_body_detector"])
+        return cls(preset, _hmm_params(preset, cfg_q.get("baum_welch")), q, n_train, n_test, how, tracker_cfg,
+                   detectors, cfg_q.get("mocap_jitter_m", MOCAP_JITTER_M),  # None: the generator's default (1 cm)
+                   bool(cfg_q.get("corridor_clutter", True)))
+
+
+def _hmm_params(preset: str, baum_welch: dict | None):
+    """The preset's HMM parameters with the Baum-Welch stop of ``baum_welch`` (``null`` values: the preset's)."""
+    bw = {k: v for k, v in (baum_welch or {}).items() if v is not None}
     params = PRESETS[preset]
     if bw:
         bad = sorted(set(bw) - {"n_iter", "tol"})
         if bad:
             raise ValueError(f"qtc_hmm.baum_welch: unknown keys {bad}; expected n_iter, tol")
         params = dataclasses.replace(params, **bw)
-    out_dir = Path(out_dir)
-    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+    return params
 
+
+def _train_classifier(st: PassbySettings, seed: int) -> tuple[QTCClassifier, dict, float, float]:
+    """Six HMMs by Baum-Welch on clean human-human chains: ``(classifier, training chains, data s, fit s)``."""
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, 0])
-    jitter = cfg_q.get("mocap_jitter_m", MOCAP_JITTER_M)  # None: the generator's default (1 cm)
-    train = {lab: [passby_chain(make_passby(*lab.split("_"), rng, kind="human_human", jitter_m=jitter), q)
-                   for _ in range(n_train)] for lab in LABELS}
+    train = {lab: [passby_chain(make_passby(*lab.split("_"), rng, kind="human_human", jitter_m=st.jitter), st.q)
+                   for _ in range(st.n_train)] for lab in LABELS}
     t_data = time.perf_counter() - t0
     t0 = time.perf_counter()
-    clf = QTCClassifier(params)
+    clf = QTCClassifier(st.params)
     for lab in LABELS:  # QTCClassifier.fit, one model at a time to show progress
         t1 = time.perf_counter()
-        clf.models[lab] = QTCHMM(params).fit(train[lab])
+        clf.models[lab] = QTCHMM(st.params).fit(train[lab])
         log.info("qtc_hmm: model %s: %d EM steps on %d chains (mean length %.0f) in %.1f s", lab,
-                 len(clf.models[lab].history_), n_train, np.mean([len(c) for c in train[lab]]), time.perf_counter() - t1)
-    t_fit = time.perf_counter() - t0
-    clf.save(out_dir / "qtc_hmm.npz")
+                 len(clf.models[lab].history_), st.n_train, np.mean([len(c) for c in train[lab]]),
+                 time.perf_counter() - t1)
+    return clf, train, t_data, time.perf_counter() - t0
 
+
+def _test_sets(st: PassbySettings, seed: int) -> tuple[dict, list[dict], float]:
+    """The three test sets ``{name: (chains, true classes)}``, the tracker's stats per encounter, the time (s)."""
     rng_hh = np.random.default_rng([seed, 1])
     rng_rh = np.random.default_rng([seed, 2])
-    clutter = corridor_clutter(seed) if cfg_q.get("corridor_clutter", True) else np.zeros((0, 2))
+    clutter = corridor_clutter(seed) if st.clutter else np.zeros((0, 2))
     sets = {s: ([], []) for s in TEST_SETS}
     track_stats = []
     t0 = time.perf_counter()
     for lab in LABELS:
         side, timing = lab.split("_")
-        for i in range(n_test):
-            hh = make_passby(side, timing, rng_hh, kind="human_human", jitter_m=jitter)
-            sets["human_human"][0].append(passby_chain(hh, q))
+        for _ in range(st.n_test):
+            hh = make_passby(side, timing, rng_hh, kind="human_human", jitter_m=st.jitter)
+            sets["human_human"][0].append(passby_chain(hh, st.q))
             rh = make_passby(side, timing, rng_rh, kind="robot_human")
-            sets["robot_human_truth"][0].append(passby_chain(rh, q))
-            chain, st = tracked_chain(rh, tracker_cfg, detectors, q, seed=int(rng_rh.integers(2**31)), clutter=clutter)
+            sets["robot_human_truth"][0].append(passby_chain(rh, st.q))
+            chain, stats = tracked_chain(rh, st.tracker_cfg, st.detectors, st.q, seed=int(rng_rh.integers(2**31)),
+                                         clutter=clutter)
             sets["robot_human_tracked"][0].append(chain)
-            track_stats.append(st)
+            track_stats.append(stats)
             for s in TEST_SETS:
                 sets[s][1].append(lab)
         log.info("qtc_hmm: test encounters %s done (%.0f s)", lab, time.perf_counter() - t0)
-    t_test = time.perf_counter() - t0
+    return sets, track_stats, time.perf_counter() - t0
 
-    rows, metrics = [], {"task": "qtc_hmm", "seed": int(seed), "preset": preset, "decide_side_by": how}
+
+def _score_test_sets(clf: QTCClassifier, sets: dict, how: str, out_dir: Path) -> tuple[list[dict], dict]:
+    """Score every test set; write its confusion tables; ``(results rows, metrics "<set>/<key>")``."""
+    rows, metrics = [], {}
     for s in TEST_SETS:
         r = score_set(clf, *sets[s], how)
         rows.append({"test_set": s, **{k: v for k, v in r.items() if not k.startswith("pred_")},
@@ -328,9 +277,22 @@ def run_passby_experiment(cfg_q: dict, seed: int, out_dir: Path) -> dict:
         C.to_csv(out_dir / f"confusion_{s}.csv")
         atomic_write_text(out_dir / f"confusion_{s}.md", f"# Confusion ({s}): rows true, columns predicted\n\n"
                           + C.to_markdown() + "\n")
+    return rows, metrics
+
+
+def run_passby_experiment(cfg_q: dict, seed: int, out_dir: Path) -> dict:
+    """Train the six HMMs and score the three test sets; write the run folder's files; return metrics."""
+    st = PassbySettings.from_dict(cfg_q)
+    out_dir = Path(out_dir)
+    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+    clf, train, t_data, t_fit = _train_classifier(st, seed)
+    clf.save(out_dir / "qtc_hmm.npz")
+    sets, track_stats, t_test = _test_sets(st, seed)
+    rows, scores = _score_test_sets(clf, sets, st.how, out_dir)
+    metrics = {"task": "qtc_hmm", "seed": int(seed), "preset": st.preset, "decide_side_by": st.how, **scores}
     df = pd.DataFrame(rows)
     df.to_csv(out_dir / "results.csv", index=False)
-    atomic_write_text(out_dir / "results.md", _results_md(df, preset, n_train, n_test, how))
+    atomic_write_text(out_dir / "results.md", _results_md(df, st.preset, st.n_train, st.n_test, st.how))
     metrics.update({"accuracy": metrics["robot_human_tracked/side_accuracy"],
                     "tracked_share": float(np.mean([s["tracked_share"] for s in track_stats])),
                     "tracked_position_error_m": float(np.nanmean([s["position_error_m"] for s in track_stats])),
@@ -344,15 +306,6 @@ def run_passby_experiment(cfg_q: dict, seed: int, out_dir: Path) -> dict:
     return metrics
 
 
-def _default_tracker() -> dict:
-    from importlib.resources import files
-
-    from omegaconf import OmegaConf
-
-    path = files("hriml.conf") / "people_tracker" / "default.yaml"
-    return OmegaConf.to_container(OmegaConf.load(str(path)), resolve=True)
-
-
 def _results_md(df: pd.DataFrame, preset: str, n_train: int, n_test: int, how: str) -> str:
     show = df[["test_set", "n", "side_accuracy", "side_ci_low", "side_ci_high", "class_accuracy",
                "side_accuracy_early", "side_accuracy_mid", "side_accuracy_late", "no_chain", "mean_chain_length"]]
@@ -361,28 +314,3 @@ def _results_md(df: pd.DataFrame, preset: str, n_train: int, n_test: int, how: s
             f"side decided by `{how}`. Accuracies in %, 95 % Clopper-Pearson interval on the side accuracy. "
             "Seed: 78.57-85.71 % on robot-human chains from its tracker.\n\n"
             + show.to_markdown(index=False, floatfmt=".2f") + "\n")
-
-
-def train_qtc_hmm_task(cfg, run_dir: Path) -> dict:
-    """``hriml-train task=qtc_hmm``: :func:`run_passby_experiment` with ``cfg.qtc_hmm`` into ``run_dir``, then
-    (``cfg.logger.enabled``) an MLflow run; returns the metrics (``accuracy``: tracked side accuracy, %)."""
-    from omegaconf import OmegaConf
-
-    from hriml.files import atomic_write_text
-    from hriml.training.tracking import log_plain_run
-
-    run_dir = Path(run_dir)
-    q = OmegaConf.to_container(cfg.qtc_hmm, resolve=True)
-    metrics = run_passby_experiment(q, int(cfg.seed), run_dir)
-    log.info("qtc_hmm: side accuracy %.1f %% [%.1f, %.1f] on tracked robot-human pass-bys (seed: 78.57-85.71 %%)\n%s",
-             metrics["robot_human_tracked/side_accuracy"], metrics["robot_human_tracked/side_ci_low"],
-             metrics["robot_human_tracked/side_ci_high"], (run_dir / "results.md").read_text().split("\n\n", 2)[-1])
-    if cfg.logger.get("enabled"):
-        rid = log_plain_run(cfg, run_dir, metrics, what="qtc_hmm run", param_prefixes=("qtc_hmm.", "seed", "task."),
-                            files=("results.csv", "results.md", "qtc_hmm.npz",
-                                   *(f"confusion_{s}.{e}" for s in TEST_SETS for e in ("csv", "md"))),
-                            figures=("figures/hmm_left_mid.png", "figures/hmm_right_mid.png"))
-        if rid:
-            metrics["mlflow_run_id"] = rid
-            atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
-    return metrics

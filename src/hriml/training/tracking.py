@@ -1,5 +1,9 @@
 """MLflow tracking: a local SQLite store by default, ``MLFLOW_TRACKING_URI`` for a shared server.
 
+Every run of ``hriml-train`` and ``hriml-replay`` is written by :func:`write_run` (metrics, parameters, curves,
+files, figures, checkpoints): into the run Lightning's logger opened (the Lightning tasks,
+:mod:`hriml.training.runner`) or into a new one (:func:`log_run`: the other tasks and the replays).
+
 The file store (``./mlruns`` as a tracking URI) is refused by current MLflow, so the default is
 ``sqlite:///<root>/mlruns/mlflow.db`` with artefacts in ``<root>/mlruns/artifacts``. Parallel sweep jobs on
 one SQLite file can collide while creating the experiment: :func:`ensure_experiment` is called once by the
@@ -9,12 +13,17 @@ sweep's Hydra callback before the jobs start and retries on a locked database.
 from __future__ import annotations
 
 import contextlib
-import logging
+import math
+import numbers
 import os
 import time
+import warnings
 from pathlib import Path
 
-__all__ = ["resolve_tracking_uri", "ensure_experiment", "short_http_retries", "MlflowSweepSetup"]
+from hydra.experimental.callback import Callback
+
+__all__ = ["resolve_tracking_uri", "ensure_experiment", "short_http_retries", "MlflowSweepSetup", "flatten",
+           "write_run", "log_run", "log_replay_run", "warn_not_logged"]
 
 
 def resolve_tracking_uri(configured: str | None, root: str | Path) -> tuple[str, str | None]:
@@ -45,7 +54,7 @@ def short_http_retries():
 
 def ensure_experiment(uri: str, name: str, artifact_location: str | None = None, tries: int = 10) -> str:
     """Id of the MLflow experiment ``name`` at ``uri``, created if missing (retrying a locked SQLite file)."""
-    from mlflow.tracking import MlflowClient
+    from mlflow.tracking import MlflowClient  # mlflow is slow to import: only a logged run needs it
 
     last = None
     for attempt in range(tries):
@@ -61,12 +70,6 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None,
     raise RuntimeError(f"MLflow tracking store {uri}: could not get or create experiment {name!r}: {last}")
 
 
-try:
-    from hydra.experimental.callback import Callback
-except ImportError:  # pragma: no cover
-    Callback = object
-
-
 class MlflowSweepSetup(Callback):
     """Hydra callback: create the MLflow experiment once, before a multirun's jobs start."""
 
@@ -78,60 +81,80 @@ class MlflowSweepSetup(Callback):
         ensure_experiment(uri, self.experiment_name, art)
 
 
-def warn_not_logged(what: str, e: BaseException) -> None:
+def warn_not_logged(what: str, e: BaseException, stacklevel: int = 3) -> None:
     """One ``RuntimeWarning`` "<what> written, but not logged to MLflow: <error>" (the files on disk stand),
-    pointing at the caller of the function that tried to log."""
-    import warnings
-
+    pointing at the caller of the function that tried to log (``stacklevel``: 3, that function's caller)."""
     msg = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
     warnings.warn(f"{what} written, but not logged to MLflow: {type(e).__name__}: {msg}", RuntimeWarning,
-                  stacklevel=3)
+                  stacklevel=stacklevel)
 
 
-def log_plain_run(cfg, run_dir: Path, metrics: dict, *, what: str, param_prefixes: tuple[str, ...],
-                  files: tuple[str, ...] = (), figures: tuple[str, ...] = (),
-                  curves: dict[str, list[float]] | None = None) -> str | None:
-    """One MLflow run for a task trained without Lightning (``task=action``, ``task=qtc_hmm``): the config keys
-    starting with ``param_prefixes`` as params, ``curves`` (name -> value per step), the finite numeric
-    ``metrics`` as ``test/<key>``, the run folder's ``files`` and ``figures`` (paths relative to ``run_dir``).
-    Best effort: an unreachable store warns and returns ``None`` (the files on disk stand)."""
-    import math
+def flatten(d: dict, prefix: str = "") -> dict:
+    """A nested dict as one level with dotted keys (``{"a": {"b": 1}}`` -> ``{"a.b": 1}``)."""
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
 
-    from omegaconf import OmegaConf
 
+def _finite(metrics: dict) -> list[tuple[str, float]]:
+    return [(k, float(v)) for k, v in metrics.items()
+            if isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))]
+
+
+def write_run(client, rid: str, metrics: dict, *, metric_prefix: str = "test/", params: dict | None = None,
+              curves: dict[str, list[float]] | None = None, files=(), figures=(), checkpoints=(),
+              folder: Path | None = None) -> None:
+    """A finished run into MLflow run ``rid`` of ``client`` (an ``MlflowClient``): ``params`` (values cut at 500
+    characters), ``curves`` (name -> value per step, the first 1000 finite ones), the finite numeric ``metrics``
+    as ``<metric_prefix><key>`` (step 0), the ``files`` that exist at the run's root, ``figures`` under
+    ``figures/``, ``checkpoints`` under ``checkpoints/`` and the whole ``folder``'s contents."""
+    from mlflow.entities import Metric, Param  # mlflow is slow to import: only a logged run needs it
+
+    now = int(time.time() * 1000)
+    items = [Param(k, str(v)[:500]) for k, v in (params or {}).items()]
+    for i in range(0, len(items), 100):  # MLflow takes 100 parameters a batch
+        client.log_batch(rid, params=items[i:i + 100])
+    for name, values in (curves or {}).items():
+        client.log_batch(rid, metrics=[Metric(name, float(v), now, i) for i, v in enumerate(values)
+                                       if math.isfinite(v)][:1000])
+    finite = _finite(metrics)
+    for i in range(0, len(finite), 1000):  # and 1000 metrics
+        client.log_batch(rid, metrics=[Metric(f"{metric_prefix}{k}", v, now, 0) for k, v in finite[i:i + 1000]])
+    for p in files:
+        if Path(p).is_file():
+            client.log_artifact(rid, str(p))
+    for sub, paths in (("figures", figures), ("checkpoints", checkpoints)):
+        for p in paths:
+            if Path(p).is_file():
+                client.log_artifact(rid, str(p), sub)
+    if folder is not None:
+        client.log_artifacts(rid, str(folder))
+
+
+def log_run(experiment: str, run_name: str | None, metrics: dict, *, tracking_uri: str | None = None,
+            what: str = "run", **content) -> str | None:
+    """A new, finished run of MLflow experiment ``experiment`` (``tracking_uri``: :func:`resolve_tracking_uri`)
+    holding :func:`write_run`'s ``metrics`` and ``content``; returns its id. Best effort: an unreachable or
+    locked store warns ("<what> written, but not logged to MLflow") and returns ``None`` (the files on disk
+    stand)."""
     try:
-        from mlflow.entities import Metric, Param
-        from mlflow.tracking import MlflowClient
-
-        from hriml.apps.train import _flatten
+        from mlflow.tracking import MlflowClient  # mlflow is slow to import: only a logged run needs it
 
         with short_http_retries():
-            uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
-            exp = ensure_experiment(uri, cfg.logger.experiment_name, art)
+            uri, art = resolve_tracking_uri(tracking_uri, Path.cwd())
             client = MlflowClient(tracking_uri=uri)
-            rid = client.create_run(exp, run_name=cfg.logger.run_name).info.run_id
-            flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items()
-                    if k.startswith(param_prefixes)}
-            now = int(time.time() * 1000)
-            client.log_batch(rid, params=[Param(k, str(v)[:500]) for k, v in flat.items()])
-            for name, values in (curves or {}).items():
-                client.log_batch(rid, metrics=[Metric(name, float(v), now, i) for i, v in enumerate(values)
-                                               if math.isfinite(v)][:1000])
-            client.log_batch(rid, metrics=[Metric(f"test/{k}", float(v), now, 0) for k, v in metrics.items()
-                                           if isinstance(v, (int, float)) and not isinstance(v, bool)
-                                           and math.isfinite(v)])
-            for name in ("config.yaml", "metrics.json", *files):
-                if (Path(run_dir) / name).is_file():
-                    client.log_artifact(rid, str(Path(run_dir) / name))
-            for name in figures:
-                if (Path(run_dir) / name).is_file():
-                    client.log_artifact(rid, str(Path(run_dir) / name), "figures")
+            exp = ensure_experiment(uri, experiment, art)
+            rid = client.create_run(exp, run_name=run_name).info.run_id
+            write_run(client, rid, metrics, **content)
             client.set_terminated(rid)
-        logging.getLogger("hriml.tracking").info("MLflow: %s (experiment %s, run %s)", uri,
-                                                 cfg.logger.experiment_name, rid)
         return rid
     except Exception as e:  # unreachable server or a locked store: the run folder stands  # noqa: BLE001
-        warn_not_logged(what, e)
+        warn_not_logged(what, e, stacklevel=4)
         return None
 
 
@@ -139,27 +162,4 @@ def log_replay_run(run_name: str, params: dict, metrics: dict, out: Path) -> str
     """One run of MLflow experiment ``hriml-replay`` (every ``hriml-replay`` scenario): ``params``, the finite
     numeric ``metrics``, the run folder ``out`` as artefacts. Best effort: an unreachable store or a locked one
     warns and returns ``None`` (the results on disk stand)."""
-    import math
-    import numbers
-
-    try:
-        from mlflow.entities import Metric, Param
-        from mlflow.tracking import MlflowClient
-
-        with short_http_retries():
-            uri, art = resolve_tracking_uri(None, Path.cwd())
-            client = MlflowClient(tracking_uri=uri)
-            exp = ensure_experiment(uri, "hriml-replay", art)
-            rid = client.create_run(exp, run_name=run_name).info.run_id
-            now = int(time.time() * 1000)
-            client.log_batch(rid, params=[Param(k, str(v)[:500]) for k, v in params.items()])
-            finite = [(k, float(v)) for k, v in metrics.items()
-                      if isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))]
-            for i in range(0, len(finite), 1000):
-                client.log_batch(rid, metrics=[Metric(k, v, now, 0) for k, v in finite[i:i + 1000]])
-            client.log_artifacts(rid, str(out))
-            client.set_terminated(rid)
-        return rid
-    except Exception as e:  # noqa: BLE001
-        warn_not_logged("replay", e)
-        return None
+    return log_run("hriml-replay", run_name, metrics, what="replay", metric_prefix="", params=params, folder=out)

@@ -1,11 +1,12 @@
 # @package _global_
 # hriml-train task=action: the action classifier of seed 002 (§3.4, §5.2): five linear layers with ReLU on
 # one person's 2D joint pixels (T-Pose, Sit, Stand, Operate), on the synthetic data of hriml.data.actions.
-# (The forecaster's data / model / optim / trainer / callbacks keys stay in the composed config but are not used.)
+# (hriml.training.tasks.ActionTask: it trains itself; the composed config holds its keys, seed, threads, logger.)
 #   hriml-train task=action                                   # about 1 min on 2 CPU cores
 #   hriml-train task=action action.epochs=10 action.n_per_class=1000     # a quick look
 # The run folder gets action_classifier.pt, confusion.{csv,md}, metrics.json and config.yaml (and MLflow).
 task:
+  _target_: hriml.training.tasks.ActionTask
   name: action
 action:
   n_per_class: 8000          # samples per action (4 actions), spread evenly over n_subjects subjects

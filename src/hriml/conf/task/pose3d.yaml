@@ -1,10 +1,17 @@
 # @package _global_
 # hriml-train task=pose3d: the multi-person 3D pose CNN of seed 002 (§3.3) on rendered synthetic scenes.
-# (The forecaster's data / model / optim keys stay in the composed config but are not used.)
+# (hriml.training.tasks.Pose3DTask, trained by the shared Lightning trainer: the trainer and callbacks groups.)
 #   hriml-train task=pose3d                                   # about 35 min on 2 CPU cores
 #   hriml-train task=pose3d trainer.max_steps=200 pose3d.data.train_scenes=20     # a quick look
+defaults:
+  - /trainer: default
+  - /callbacks: default
+  - _self_
+
 task:
+  _target_: hriml.training.tasks.Pose3DTask
   name: pose3d
+ckpt_path: null             # resume: a checkpoint file, or "last" for <run dir>/checkpoints/last.ckpt
 pose3d:
   data:
     train_scenes: 300       # scenes of 1, 2, 3, 4 people in turn; seeds disjoint between splits

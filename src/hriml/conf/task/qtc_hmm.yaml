@@ -13,6 +13,7 @@ defaults:
   - _self_
 
 task:
+  _target_: hriml.training.tasks.QtcHmmTask
   name: qtc_hmm
 qtc_hmm:
   preset: seed              # seed | strands: the HMM's pseudo-transitions and emissions (hriml.qsr.hmm.PRESETS)

@@ -1,0 +1,1 @@
+"""Benchmarks and table regenerators: one entry, ``hriml-bench <what>``."""
