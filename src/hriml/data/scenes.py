@@ -52,7 +52,7 @@ import numpy as np
 
 from hriml.data.gestures import t_pose
 from hriml.data.synthetic import SPEEDS, generate_sequence, make_subjects
-from hriml.sensing.depth import DEFAULT_RADII, body_capsules
+from hriml.sensing.depth import DEFAULT_RADII, _plan, body_capsules  # _plan: the capsules in body_capsules order
 from hriml.sensing.frames import RigidTransform
 from hriml.sensing.pinhole import Intrinsics
 from hriml.skeleton import PANOPTIC15, convert_layout
@@ -105,8 +105,6 @@ _BG_WALL, _BG_FLOOR = 0.2, 0.23
 
 def _segments() -> list[str]:
     """Segment name per capsule of :func:`scene_capsules` (bones, torso, then the head sphere)."""
-    from hriml.sensing.depth import _plan  # the capsule plan of depth.py (same order as body_capsules)
-
     return [seg for _, seg, _, _ in _plan(PANOPTIC15)] + ["head"]
 
 

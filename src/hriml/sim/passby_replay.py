@@ -43,6 +43,7 @@ from hriml.perception.passby_tracking import (
 )
 from hriml.qsr.qtc import OnlineQTC
 from hriml.qsr.states import state_index
+from hriml.tables import pyplot
 from hriml.training.tracking import log_replay_run
 
 log = logging.getLogger("hriml.replay")
@@ -272,10 +273,7 @@ def _markdown(table, timing, source, settings, how, margin, n) -> str:
 
 
 def _figure(rec: pd.DataFrame, fr: pd.DataFrame, path: Path) -> None:
-    import matplotlib  # the figure only: keeps hriml-replay --help fast
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # the figure only (see above)
+    plt = pyplot()
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for timing, g in rec.groupby("timing", sort=False):

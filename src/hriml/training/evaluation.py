@@ -17,6 +17,7 @@ import torch
 from hriml.data.windows import WindowDataset
 from hriml.files import atomic_write_text  # noqa: F401  (re-exported)
 from hriml.skeleton import get_layout
+from hriml.tables import pyplot
 from hriml.training.metrics import (
     BASELINES,
     HORIZONS_MS,
@@ -214,10 +215,7 @@ def _write_breakdowns(result: dict, out_dir: Path, fps: float, relative: str) ->
 
 def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joint: str = "r_wrist") -> list[Path]:
     """Figures: true vs predicted wrist trajectories on a few test windows, and error vs horizon."""
-    import matplotlib  # figures only: evaluation.figures=false and the tables run without it
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # figures only (see above)
+    plt = pyplot()
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -39,7 +39,7 @@ from hriml.files import atomic_write, atomic_write_text
 from hriml.models.pose3d import Pose3DNet, limbs_of, pose3d_loss
 from hriml.perception.pose3d_inference import associate
 from hriml.perception.skeleton_tracker import mean_joint_distances
-from hriml.tables import write_table
+from hriml.tables import pyplot, write_table
 from hriml.training.checkpoint import load_checkpoint
 from hriml.training.metrics import check_loss
 
@@ -243,10 +243,7 @@ def load_pose3d_net(path) -> Pose3DNet:
 
 # ------------------------------------------------------------------------------------------ the run
 def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3DNet, out: Path) -> list[Path]:
-    import matplotlib  # figures only: training and the tables run without it
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # figures only (see above)
+    plt = pyplot()
 
     out.mkdir(parents=True, exist_ok=True)
     paths = []
