@@ -200,3 +200,65 @@ def test_train_action_task_without_mlflow_and_bad_keys(tmp_path):
         cfg.action.epochz = 3
     with pytest.raises(ValueError, match=r"action: unknown keys \['epochz'\]"):
         run_task(ActionTask(), cfg, tmp_path)
+
+
+def _action_cfg(*overrides: str):
+    from hydra import compose, initialize_config_module
+
+    with initialize_config_module("hriml.conf", version_base="1.3"):
+        return compose("train", overrides=["task=action", "action.n_per_class=120", "action.epochs=4",
+                                           "action.batch_size=64", "logger=none", "seed=2", *overrides])
+
+
+def test_an_interrupted_action_run_resumes_to_the_weights_of_the_uninterrupted_one(tmp_path, monkeypatch):
+    """Killed in its second epoch, the run keeps last.ckpt of the first; ``ckpt_path=last`` resumes from it and ends
+    with the weights, losses and metrics of the run that was never killed (as the forecaster's resume test)."""
+    import json
+
+    import lightning as L
+    from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+    from hriml.training import runner
+    from hriml.training.checkpoint import load_checkpoint
+    from hriml.training.tasks import ActionTask
+
+    class KillAt(L.Callback):  # stops the run at a step the way Lightning stops it on SIGTERM
+        def on_train_batch_end(self, trainer, *args):
+            if trainer.global_step == 8:  # 360 samples in batches of 64: 6 steps an epoch
+                raise SIGTERMException()
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    m_whole = runner.run_task(ActionTask(), _action_cfg(), whole)
+    real = runner.lightning_trainer
+
+    def with_kill(c, run_dir):
+        trainer, mlf, callbacks = real(c, run_dir)
+        trainer.callbacks.append(KillAt())
+        return trainer, mlf, callbacks
+
+    monkeypatch.setattr(runner, "lightning_trainer", with_kill)
+    with pytest.raises(SIGTERMException):
+        runner.run_task(ActionTask(), _action_cfg(), killed)
+    ck = load_checkpoint(killed / "checkpoints" / "last.ckpt")
+    assert (ck["epoch"], ck["global_step"]) == (0, 6) and not (killed / "action_classifier.pt").exists()
+    monkeypatch.setattr(runner, "lightning_trainer", real)
+    m_resumed = runner.run_task(ActionTask(), _action_cfg("ckpt_path=last"), killed)
+    a, b = (torch.load(r / "action_classifier.pt", weights_only=True)["state_dict"] for r in (whole, killed))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert load_checkpoint(killed / "checkpoints" / "last.ckpt")["global_step"] == 24
+    same = {k for k in m_whole if not k.endswith("time_s") and k != "checkpoint"}
+    assert {k: m_resumed[k] for k in same} == {k: m_whole[k] for k in same} and m_resumed["epochs"] == 4
+    assert json.loads((killed / "metrics.json").read_text())["final_train_loss"] == m_whole["final_train_loss"]
+    assert (killed / "confusion.csv").read_text() == (whole / "confusion.csv").read_text()
+
+
+def test_action_run_keeps_last_ckpt_and_ckpt_path_needs_one(tmp_path):
+    from hriml.training.runner import run_task
+    from hriml.training.tasks import ActionTask
+
+    cfg = _action_cfg("action.epochs=2")
+    assert cfg.trainer.max_epochs == 2 and cfg.callbacks.epoch_checkpoint.filename == "last"
+    run_task(ActionTask(), cfg, tmp_path)
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["last.ckpt"]
+    with pytest.raises(FileNotFoundError, match="ckpt_path=last: no checkpoint"):
+        run_task(ActionTask(), _action_cfg("ckpt_path=last"), tmp_path / "elsewhere")

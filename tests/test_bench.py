@@ -9,7 +9,8 @@ import pytest
 
 from hriml.apps.bench import SUBCOMMANDS, main
 
-WHAT = ["forecast", "replay", "mpc", "pose3d", "humanoid", "multihuman", "tracker", "people-tracking", "qtc",
+WHAT = ["forecast", "cold-start", "replay", "mpc", "pose3d", "humanoid", "multihuman", "tracker", "people-tracking",
+        "qtc",
         "pose3d-reevaluate", "synthetic-stats"]
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
@@ -69,3 +70,46 @@ def user_errors(prog: str):
         return inner
 
     return wrap
+
+
+CONF = Path(__file__).resolve().parent.parent / "conf"
+
+
+def config_groups(conf: Path = CONF) -> dict[str, list[str]]:
+    """``group -> options`` of the packaged configs, read from the folder (``data: [bvh, cmu, ...]``,
+    ``hydra/launcher: [...]``), without composing anything."""
+    groups: dict[str, list[str]] = {}
+    for f in sorted(conf.rglob("*.yaml")):
+        group = f.parent.relative_to(conf).as_posix()
+        if group != ".":
+            groups.setdefault(group, []).append(f.stem)
+    return groups
+
+
+def fast_help(prog: str, config_name: str, summary: str):
+    """Decorator over a ``@hydra.main`` function: ``--help`` / ``-h`` prints ``summary``, the config groups and
+    their options (:func:`config_groups`) and the primary config file, in well under a second. Hydra's own help
+    composes every option of every group first (seconds); ``HRIML_HYDRA_HELP=1`` (or ``--hydra-help``) gets it."""
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def inner(*args, **kwargs):
+            argv = sys.argv[1:]
+            if ("--help" in argv or "-h" in argv) and not os.environ.get("HRIML_HYDRA_HELP"):
+                print(help_text(prog, config_name, summary))
+                sys.exit(0)
+            return fn(*args, **kwargs)
+
+        return inner
+
+    return wrap
+
+
+def help_text(prog: str, config_name: str, summary: str) -> str:
+    """The text :func:`fast_help` prints."""
+    groups = "\n".join(f"  {g}: {', '.join(opts)}" for g, opts in config_groups().items())
+    primary = (CONF / f"{config_name}.yaml").read_text().rstrip()
+    return (f"{prog}: {summary}\n\nusage: {prog} [key=value ...] [group=option ...] [-m for a sweep]\n\n"
+            f"Config groups (group=option):\n{groups}\n\n"
+            f"Primary config (conf/{config_name}.yaml; {prog} --cfg job prints the composed one):\n{primary}\n\n"
+            f"HRIML_HYDRA_HELP=1 {prog} --help: Hydra's own help (composes every option: slow)")

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 #: subcommand -> (module of hriml.bench whose ``main(argv)`` runs it, its line in ``hriml-bench --help``)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "forecast": ("forecast", "forecaster latency: eager PyTorch vs ONNX Runtime -> experiments/runtime/"),
+    "cold-start": ("cold_start", "a fresh process: load an exported forecaster, --help times -> experiments/runtime/"),
     "replay": ("replay_speed", "simulation speed of a 60 s scenario on one core -> experiments/replay_speed/"),
     "mpc": ("mpc", "joint MPC (PANOC + ALM) solve time per step, vs OSQP -> experiments/mpc/"),
     "pose3d": ("pose3d", "multi-person perception per frame: CNN, association, tracker "

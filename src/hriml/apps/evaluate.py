@@ -11,7 +11,9 @@ then runs on ONNX Runtime through the same :class:`~hriml.runtime.predictor.Pred
 metrics, tables and figures (``threads`` sets ORT's intra-op threads too).
 
 The checkpoint fixes frame rate, window lengths and joint layout; the data are resampled and mapped to them.
-Writes ``summary.{csv,md}``, ``metrics.{csv,json}`` and ``figures/`` into ``out_dir`` (default: the run folder).
+Writes ``summary.{csv,md}``, ``metrics.{csv,json}`` and ``figures/`` into ``out_dir`` (default: the run folder);
+with ``animate=true`` also ``animations/window_<i>.gif`` (:mod:`hriml.training.animation`) for the windows of
+``animate_windows`` (default: the first window of each file or sequence, at most four).
 """
 
 from __future__ import annotations
@@ -29,12 +31,13 @@ from omegaconf import DictConfig, OmegaConf
 from hriml.apps._cli import check_config_types, user_errors
 from hriml.files import atomic_write_text
 from hriml.runtime.predictor import load_predictor
+from hriml.training.animation import choose_windows, write_window_gifs
 from hriml.training.evaluation import evaluate_forecaster, plot_results, write_results
 
 log = logging.getLogger("hriml.evaluate")
 
 EVALUATE_TYPES = {"ckpt": str, "threads": (int, type(None)), "radius": float, "beam_width": (int, type(None)),
-                  "split": str}
+                  "split": str, "animate": bool}
 
 
 def evaluate(cfg: DictConfig) -> dict:
@@ -50,6 +53,7 @@ def evaluate(cfg: DictConfig) -> dict:
     data_cfg.update(fps=model.fps, past_s=model.t_in / model.fps, future_s=model.t_out / model.fps, layout=model.layout)
     dm = instantiate(data_cfg, _convert_="all")
     ds = dm.dataset(cfg.split)
+    windows = _animation_windows(cfg, ds)  # a bad animate_windows fails before the evaluation
     if cfg.out_dir:
         out = Path(cfg.out_dir)
     else:
@@ -68,9 +72,34 @@ def evaluate(cfg: DictConfig) -> dict:
     metrics = write_results(result, out, dm.fps, extra, title=title)
     if cfg.figures:
         plot_results(result, out / "figures", model.layout, dm.fps)
+    if windows:
+        _animate(model, beam, ds, result, windows, out / "animations", dm.fps)
     log.info("%s\n%s", title, (out / "summary.md").read_text().split("\n\n", 1)[-1])
     log.info("results in %s", out)
     return metrics
+
+
+def _animation_windows(cfg: DictConfig, ds) -> list[int]:
+    """The windows ``animate=true`` draws (none without it); ``animate_windows`` checked against ``ds``."""
+    if not cfg.get("animate"):
+        return []
+    requested = cfg.get("animate_windows")
+    if OmegaConf.is_config(requested):
+        requested = OmegaConf.to_container(requested, resolve=True)
+    return choose_windows(requested, len(ds), ds.sequence_indices())
+
+
+def _animate(model, beam, ds, result: dict, windows: list[int], out: Path, fps: float) -> None:
+    """One GIF per window: past, truth and forecast (and, for a mixture model under beam search, its beams)."""
+    ex = result["examples"]
+    beams = None
+    if model.output == "gmm" and beam and int(beam) > 1:
+        top_k = min(int(beam), model.n_mixtures ** model.t_out)
+        beams = model.predict_beams(ex["past"][windows], top_k=top_k, beam_width=int(beam))[0]
+    seq = ds.sequence_indices()
+    names = [f"{model.name}, window {w} ({ds.source_name(int(seq[w]))})" for w in windows]
+    paths = write_window_gifs(ex, windows, out, model.layout, fps, beams=beams, names=names)
+    log.info("animations: %s", ", ".join(str(p) for p in paths))
 
 
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")

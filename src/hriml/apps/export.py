@@ -41,15 +41,11 @@ from pathlib import Path
 
 import hydra
 import numpy as np
-import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from hriml import kinds
-from hriml.apps._cli import user_errors
-from hriml.perception.operators import load_action_classifier
-from hriml.qsr.hmm import QTCClassifier
-from hriml.qsr.hmm_onnx import export_classifier
+from hriml.apps._cli import fast_help, user_errors
 
 log = logging.getLogger("hriml.export")
 
@@ -63,6 +59,8 @@ def checkpoint_kind(path) -> str:
     """``"forecast"``, ``"pose3d"``, ``"action"`` or ``"qtc_hmm"`` for the model file at ``path``; a clear error
     otherwise."""
     if str(path).endswith(".npz"):
+        from hriml.qsr.hmm import QTCClassifier  # scipy.special: only for a QTC file, keeps --help fast
+
         QTCClassifier.load(Path(str(path)).expanduser())  # a clear error for a wrong or corrupt file
         return "qtc_hmm"
     from hriml.training.checkpoint import load_checkpoint  # pulls torch: loaded when a file is checked, not for --help
@@ -124,6 +122,8 @@ def _options(cfg: DictConfig, kind: str) -> tuple[float, list[int]]:
 
 def _table(kind: str, ckpt, res: dict, columns: list[str]) -> str:
     """The parity report of a pose3d / action export: a header line and a markdown table (pandas)."""
+    import pandas as pd  # the printed table only: keeps --help fast
+
     rows = [(*(k if isinstance(k, tuple) else (k,)), v) for k, v in res["parity"].items()]
     df = pd.DataFrame(rows, columns=[*columns, "max abs(ORT - PyTorch)"])
     head = (f"exported {kind} ({res['nodes']} nodes) to {res['path']} from {ckpt}\n"
@@ -141,7 +141,8 @@ def _export_forecast(cfg: DictConfig):
     if not isinstance(batch_sizes, (list, tuple)) or (lengths is not None and not isinstance(lengths, (list, tuple))):
         raise ValueError(f"batch_sizes and lengths must be lists of integers, got {batch_sizes!r} and {lengths!r}")
     report = export_onnx(cfg.ckpt, out=cfg.out, opset=int(cfg.opset), tolerance=float(cfg.tolerance),
-                         batch_sizes=batch_sizes, lengths=lengths, log_to_mlflow=bool(cfg.mlflow))
+                         batch_sizes=batch_sizes, lengths=lengths, log_to_mlflow=bool(cfg.mlflow),
+                         register=cfg.get("register"), alias=cfg.get("alias") or None)
     print(report.table(), flush=True)
     log.info("wrote %s", ", ".join(str(p) for p in report.files.values()))
     return report
@@ -165,6 +166,7 @@ def _export_pose3d(cfg: DictConfig) -> dict:
 
 
 def _export_action(cfg: DictConfig) -> dict:
+    from hriml.perception.operators import load_action_classifier  # torch for a .pt: keeps --help fast
     from hriml.runtime.export_action import export_action  # pulls torch: keeps --help fast
 
     tol, bs = _options(cfg, "action")
@@ -175,6 +177,9 @@ def _export_action(cfg: DictConfig) -> dict:
 
 def _export_qtc_hmm(cfg: DictConfig) -> dict:
     import onnx  # heavy: only to count the exported graph's nodes
+
+    from hriml.qsr.hmm import QTCClassifier  # scipy.special: keeps --help fast
+    from hriml.qsr.hmm_onnx import export_classifier  # as above
 
     for key in ("tolerance", "batch_sizes"):
         if _user_set(cfg, key):
@@ -200,6 +205,9 @@ def export(cfg: DictConfig):
         return _export_forecast(cfg)
     from hriml.runtime.export import log_export_to_mlflow  # pulls torch and mlflow: keeps --help fast
 
+    if cfg.get("register"):
+        raise ValueError(f"register={cfg.register}: only forecasters are registered as MLflow models; this "
+                         f"checkpoint is a {kind} model (its ONNX file is logged as a run artifact)")
     res = {"pose3d": _export_pose3d, "action": _export_action, "qtc_hmm": _export_qtc_hmm}[kind](cfg)
     res["kind"], res["mlflow_run_id"] = kind, None
     if cfg.mlflow:
@@ -212,6 +220,8 @@ def export(cfg: DictConfig):
     return res
 
 
+@fast_help("hriml-export", "export", "a trained model (ckpt=...) as ONNX, refused unless ONNX Runtime matches "
+           "PyTorch; a forecaster also as an MLflow model (register=<name>)")
 @hydra.main(config_path="../conf", config_name="export", version_base="1.3")
 @user_errors("hriml-export")
 def main(cfg: DictConfig) -> None:

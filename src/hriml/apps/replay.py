@@ -9,6 +9,7 @@ Examples::
     hriml-replay scenario.repetitions=2 'scenario.speeds={medium: 0.3}'         # a quick look, baselines only
     hriml-replay scenario=multihuman_perception scenario.pose3d_model=<pose3d.onnx>  # perception chain latency
     hriml-replay scenario=passby_online scenario.classifier=<qtc_hmm.npz or .onnx>   # pass-by side, online
+    hriml-replay 'models=[...]' record=run.mcap                                  # + the loop as ROS 2 messages
 
 ``scenario=multihuman_perception`` (kind ``multihuman_perception``) is handled by
 :func:`hriml.sim.perception_replay.perception_replay`; it ignores ``models``, ``baselines``, ``reference``,
@@ -20,7 +21,11 @@ run folder gets ``records.csv`` (one row per variant x predictor x repetition), 
 layout of the seed's table (the markdown ends with the timing table), ``timing.{csv,md}`` (per-step time of
 sensing, prediction and control, and the real-time factor), ``calibration.{csv,md}`` (the rig's
 thermal-to-depth mapping, pseudo-inverse vs DLT), ``figures/`` and ``config.yaml``; with ``mlflow=true``
-also a run of the MLflow experiment ``hriml-replay``.
+also a run of the MLflow experiment ``hriml-replay``. ``record=<file>.mcap`` (hand following and the danger
+zone) also writes the first repetition's sensed joints, forecasts and robot commands of every predictor as ROS 2
+messages in an MCAP file that Foxglove opens (:mod:`hriml.sim.record`).
+``animate=true`` (the same two) writes ``animations/<scenario>_<variant>.gif``: the first repetition moving, from
+above and from the front (:mod:`hriml.sim.replay_animation`).
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ from hriml.runtime.lineup import build_predictors
 from hriml.sim import report
 from hriml.sim.passby_replay import passby_replay
 from hriml.sim.perception_replay import perception_replay
+from hriml.sim.record import replay_messages, write_mcap
+from hriml.sim.replay_animation import write_repetition_gifs
 from hriml.sim.scenarios import SCENARIOS
 from hriml.tables import write_table
 from hriml.training.tracking import log_replay_run
@@ -84,7 +91,24 @@ def _notes(scn, cfg, df) -> list[str]:
     return notes
 
 
+def _record_path(cfg: DictConfig) -> Path | None:
+    """``record``: the MCAP file to write (checked before anything runs), or ``None``."""
+    record = cfg.get("record")
+    if not record:
+        return None
+    if cfg.scenario.get("kind") not in SCENARIOS:
+        raise ValueError(f"record={record}: only the robot tests {sorted(SCENARIOS)} are recorded, not scenario kind "
+                         f"{cfg.scenario.get('kind')!r}")
+    if Path(str(record)).suffix.lower() != ".mcap":
+        raise ValueError(f"record={record}: expected a file name ending in .mcap")
+    return Path(str(record)).expanduser()
+
+
 def replay(cfg: DictConfig) -> dict:
+    record = _record_path(cfg)
+    if cfg.get("animate") and cfg.scenario.get("kind") not in SCENARIOS:
+        raise ValueError(f"animate=true: only the robot tests {sorted(SCENARIOS)} are animated, not scenario kind "
+                         f"{cfg.scenario.get('kind')!r}")
     if cfg.scenario.get("kind") == "multihuman_perception":  # the perception chain in a multi-human task
         return perception_replay(cfg)
     if cfg.scenario.get("kind") == "passby_online":  # the pass-by HMMs online on the people tracker's output
@@ -110,6 +134,9 @@ def replay(cfg: DictConfig) -> dict:
     log.info("%s: %s x %d repetitions x predictors %s", scn.name, variants or scn.variants, reps, list(predictors))
     records = scn.run(predictors, variants=variants, repetitions=reps, trace_reps=reps,
                       progress=lambda s: log.info(s))
+    if record:  # the first repetition's loop as ROS 2 messages (Foxglove)
+        write_mcap(record, replay_messages(records, getattr(scn, "end_effector", None)))
+        log.info("recorded the loop of %s repetition 0 in %s", records[0].variant, record)
     df = report.records_frame(records)
     atomic_write_text(out / "records.csv", df.to_csv(index=False))
     title = TITLES.get(scn.name, scn.name)
@@ -139,6 +166,9 @@ def replay(cfg: DictConfig) -> dict:
                                                           cfg.reference))
         else:
             figures.append(report.plot_reactions(table, out / "figures" / "reaction_times.png", title))
+    if cfg.get("animate"):  # the first repetition of each variant, every predictor (hriml.sim.replay_animation)
+        log.info("animations: %s", ", ".join(map(str, write_repetition_gifs(records, scn, out / "animations",
+                                                                            cfg.reference))))
     seconds = time.perf_counter() - t0
     summary = {"scenario": scn.name, "predictors": list(predictors), "repetitions": int(reps),
                "seconds": seconds, "out": str(out)}

@@ -21,7 +21,7 @@ import torch
 
 from hriml.bench.forecast import latencies_ms
 from hriml.machine import cpu_model as cpu_name
-from hriml.tables import pyplot
+from hriml.tables import new_figure, save_figure
 from hriml.training.evaluation import ACCURACY_DEFINITION, atomic_write_text, horizon_note
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
 
@@ -147,8 +147,8 @@ def build_table(jobs: list[dict], repeats: int = 200) -> tuple[pd.DataFrame, pd.
 
 
 def plot(raw: pd.DataFrame, path: Path) -> None:
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    fig = new_figure((9, 4.5))
+    ax = fig.subplots()
     names = list(dict.fromkeys(raw["model"]))
     width = 0.8 / len(HORIZONS_MS)
     for i, ms in enumerate(HORIZONS_MS):
@@ -160,8 +160,7 @@ def plot(raw: pd.DataFrame, path: Path) -> None:
     ax.set_title("Table 1 ablation on the synthetic test split (mean ± std over seeds)")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def main(argv: list[str] | None = None) -> int:

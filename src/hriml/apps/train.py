@@ -22,7 +22,7 @@ from hydra.types import RunMode
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
-from hriml.apps._cli import check_config_types, user_errors
+from hriml.apps._cli import check_config_types, fast_help, user_errors
 from hriml.checks import NonFiniteError
 from hriml.files import atomic_write_text
 
@@ -70,6 +70,8 @@ def _objective(metrics: dict, key: str) -> float:
     return value if math.isfinite(value) else math.inf
 
 
+@fast_help("hriml-train", "train", "train a model (the task=... group: forecast, pose3d, action, qtc_hmm), pick its "
+           "best checkpoint on validation and evaluate it on the test split")
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")
 @user_errors("hriml-train")
 def main(cfg: DictConfig) -> float:

@@ -34,11 +34,11 @@ import torch
 from omegaconf import OmegaConf
 
 from hriml.data.datamodule import ForecastDataModule
-from hriml.files import atomic_write, atomic_write_text
+from hriml.files import atomic_write_text
 from hriml.machine import cpu_model
 from hriml.runtime.export import export_onnx
 from hriml.runtime.predictor import TorchPredictor, load_predictor
-from hriml.tables import pyplot
+from hriml.tables import new_figure, save_figure
 from hriml.training.checkpoint import load_checkpoint
 from hriml.training.forecast_module import ForecastModule
 from hriml.training.metrics import HORIZONS_MS, horizon_frame
@@ -99,12 +99,12 @@ def write_tables(df: pd.DataFrame, out: Path, meta: dict) -> None:
 
 def plot(df: pd.DataFrame, path: Path, horizon_ms: int = 1000) -> None:
     """Bar chart of the p50 latencies at batch 1 of every row at ``horizon_ms``, written atomically."""
-    plt = pyplot()
     d = df[df["horizon_ms"] == horizon_ms]
     cols = [c for c in ("torch_t1_p50_ms", "torch_tdef_p50_ms", "ort_t1_p50_ms", "ort_tdef_p50_ms") if c in d]
     x = np.arange(len(d))
     w = 0.8 / len(cols)
-    fig, ax = plt.subplots(figsize=(10, 4.5))
+    fig = new_figure((10, 4.5))
+    ax = fig.subplots()
     for i, c in enumerate(cols):
         label = c.replace("_p50_ms", "").replace("tdef", "default threads").replace("t1", "1 thread")
         ax.bar(x + (i - (len(cols) - 1) / 2) * w, d[c], w, label=label)
@@ -114,9 +114,7 @@ def plot(df: pd.DataFrame, path: Path, horizon_ms: int = 1000) -> None:
     ax.legend(fontsize=8)
     ax.set_title("eager PyTorch vs ONNX Runtime")
     fig.tight_layout()
-    fmt = Path(path).suffix.lstrip(".") or "png"  # the temporary file's suffix is .tmp: name the format
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt))
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def _row_checkpoint(model: str, t_out: int, folder: Path, sweep: Path | None) -> Path:

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from hriml.data.pedestrians import OfficeScene
-from hriml.files import atomic_write, atomic_write_text
+from hriml.files import atomic_write_text
 from hriml.perception.people_tracking_eval import (
     CLUTTER_RADIUS_M,
     DETECTOR_SETS,
@@ -28,7 +28,7 @@ from hriml.perception.people_tracking_eval import (
     summarise,
     write_trajectories,
 )
-from hriml.tables import pyplot
+from hriml.tables import new_figure, save_figure
 
 __all__ = ["plot_scene", "main"]
 
@@ -45,8 +45,10 @@ def _md(df: pd.DataFrame) -> str:
 
 def plot_scene(path: Path, scene: OfficeScene, dets: dict, result: RunResult, title: str) -> None:
     """Ground-truth paths, robot path, detections and tracks of one scene, written atomically as PNG."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(11, 7.2))
+    import matplotlib  # figures only: the colour map of the tracks
+
+    fig = new_figure((11, 7.2))
+    ax = fig.subplots()
     for kind, mk in (("desk", "s"), ("kitchen", "D"), ("door", "^"), ("printer", "P")):
         p = scene.pois[kind]
         ax.scatter(p[:, 0], p[:, 1], marker=mk, s=60, facecolors="none", edgecolors="0.5", label=kind)
@@ -59,7 +61,7 @@ def plot_scene(path: Path, scene: OfficeScene, dets: dict, result: RunResult, ti
         if name in dets:
             xy = np.concatenate([m.positions for m in dets[name]] + [np.zeros((0, 2))])
             ax.scatter(xy[::2, 0], xy[::2, 1], s=2, c=c, alpha=0.25, zorder=2, label=f"{name} (every 2nd)")
-    cmap = plt.get_cmap("tab20")
+    cmap = matplotlib.colormaps["tab20"]
     for j, (_track, h) in enumerate(sorted(result.track_history.items())):
         ax.plot(h[:, 1], h[:, 2], c=cmap(j % 20), lw=1.0, zorder=3, label="tracks" if j == 0 else None)
     ax.set_xlim(-0.5, 16.5)
@@ -70,8 +72,7 @@ def plot_scene(path: Path, scene: OfficeScene, dets: dict, result: RunResult, ti
     ax.set_title(title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
-    plt.close(fig)
+    save_figure(fig, path, format="png", dpi=110)
 
 def _reading(summ: pd.DataFrame) -> list[str]:
     """Sentences on the measured table (numbers computed, so the text follows the data)."""

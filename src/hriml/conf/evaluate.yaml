@@ -11,6 +11,8 @@ radius: 0.10           # accuracy = share of predicted joints within this many m
 threads: null
 out_dir: null          # null: the Hydra run folder
 figures: true
+animate: false         # true: animations/window_<i>.gif, past / truth / forecast (and beams) in 3D
+animate_windows: null  # window indices to animate, e.g. [0,12]; null: the first window of each file (<= 4)
 title: null
 
 hydra:

@@ -12,7 +12,11 @@ opset: 17
 tolerance: 1.0e-4      # parity: max |ORT - PyTorch| in metres, over every joint, frame and window
 batch_sizes: [1, 3, 16]  # parity batch sizes (the export example has batch 2)
 lengths: null          # forecasters only: parity input lengths in frames (null: t_in and t_in + 7)
-mlflow: true           # log the files to the checkpoint run's MLflow entry (<run>/metrics.json mlflow_run_id)
+mlflow: true           # log the files to the checkpoint run's MLflow entry (<run>/metrics.json mlflow_run_id),
+                       # and a forecaster as that run's MLflow model (signature, input example)
+register: null         # forecasters: a name to register the MLflow model under (a new version); then
+                       # load_predictor("models:/<name>@<alias>") opens it
+alias: candidate       # the alias set on the new version
 
 hydra:
   run:

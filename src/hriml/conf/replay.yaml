@@ -18,7 +18,10 @@ repetitions: null       # null: the scenario's (10 for hand following, 6 for the
 variants: null          # null: all the scenario's variants (speeds or planes), else a list of them
 out_dir: null           # null: the run folder
 figures: true
+animate: false          # true: animations/<scenario>_<variant>.gif, the first repetition moving
 mlflow: true            # log the tables and figures as a run of MLflow experiment "hriml-replay"
+record: null            # an .mcap file: the first repetition's sensed joints, forecasts and robot commands of every
+                        # predictor as ROS 2 messages (Foxglove opens it; hriml.sim.record); hand following, danger zone
 
 hydra:
   run:

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hriml.data.action_features import ACTIONS, check_pixels, normalise_2d
 from hriml.data.synthetic import (
     Subject,
     _apply,
@@ -68,7 +69,6 @@ __all__ = [
     "check_pixels",
 ]
 
-ACTIONS: tuple[str, ...] = ("T-Pose", "Sit", "Stand", "Operate")
 OPERATE_TASKS: tuple[str, ...] = (
     "reach", "pick", "place", "screw", "hold", "handover_to_robot", "handover_from_robot",
     "inspect", "wipe", "push", "pull",
@@ -83,35 +83,6 @@ def intrinsics_for(image_size=(455, 256), hfov_deg: float = 80.0) -> Intrinsics:
     """The data set's pinhole: ``image_size = (width, height)``, ``hfov_deg`` across the width, square pixels."""
     w, h = (int(v) for v in image_size)
     return Intrinsics.from_fov(w, h, hfov_deg)
-
-
-def check_pixels(X, what: str = "X_pixels", n_joints: int = PANOPTIC15.n_joints) -> np.ndarray:
-    """``X`` as float32 ``(N, J, 2)`` (a single ``(J, 2)`` pose becomes ``N = 1``); ``ValueError`` otherwise."""
-    arr = np.asarray(X, dtype=np.float32)
-    if arr.ndim == 2:
-        arr = arr[None]
-    if arr.ndim != 3 or arr.shape[1:] != (n_joints, 2):
-        raise ValueError(
-            f"{what}: expected 2D joint pixels shaped (N, {n_joints}, 2) or ({n_joints}, 2) in the PANOPTIC15 "
-            f"order, got {tuple(np.shape(X))}"
-        )
-    return arr
-
-
-def normalise_2d(X) -> np.ndarray:
-    """Pixels ``(N, 15, 2)`` -> ``(X - neck) / |neck - pelvis|`` (float32, same shape).
-
-    Missing joints (NaN) stay NaN; a sample without a finite neck or pelvis, or with a 2D torso shorter than
-    1 px, is all NaN (it cannot be normalised).
-    """
-    X = check_pixels(X, "normalise_2d: X")
-    neck, pel = X[:, _NECK], X[:, _PELVIS]
-    scale = np.linalg.norm(neck - pel, axis=-1)
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(scale) & (scale >= 1.0)
-    out = np.full_like(X, np.nan)
-    out[ok] = (X[ok] - neck[ok, None]) / scale[ok, None, None]
-    return out
 
 
 # -------------------------------------------------------------------------------------- 3D poses

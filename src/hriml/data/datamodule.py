@@ -6,6 +6,9 @@ Sources:
 - ``csv``: a user's CSV files of timestamped joint columns (``<joint>_x, <joint>_y, <joint>_z``), in ``units``
   (default ``m``) with timestamps in ``time_units`` (default ``s``); a file is split at gaps longer than
   ``max_gap_s`` (default 1 s) into segments (``hriml.data.csv_loader.load_csv_segments``), so no window spans one.
+- ``rosbag``: a skeleton topic (``geometry_msgs/msg/PoseArray``, ``topics.poses``) of a ROS 2 / ROS 1 recording
+  (``path``), read by ``hriml.data.rosbag`` as the CSV loader reads rows (``data=rosbag``,
+  :class:`hriml.data.rosbag_datamodule.RosbagDataModule`); test data, as ``bvh`` and ``csv`` files.
 - ``inhard``: a downloaded copy of INHARD (``root``): its BVH files, Perception Neuron joint map, split by
   participant (``P01``... in the file names).
 - ``cmu``: a folder (``root``) of CMU Graphics Lab motion capture: ``asfamc/<subject>/<subject>.asf`` + ``*.amc``
@@ -45,6 +48,7 @@ from hriml.data.csv_loader import load_csv_segments
 from hriml.data.observed import observe_splits, observed_options
 from hriml.data.plausibility import DEFAULT_MAX_GAP_S
 from hriml.data.resumable import ResumableLoader
+from hriml.data.rosbag import bag_sequences
 from hriml.data.sequence import MotionSequence, resample
 from hriml.data.synthetic import generate_dataset, split_by_subject
 from hriml.data.windows import WindowDataset, frames_for
@@ -122,8 +126,11 @@ def load_sources(cfg: dict) -> dict[str, list[MotionSequence]]:
     elif source == "csv":
         seqs, files = _load_csv_files(_expand(cfg.get("paths") or [], (".csv",)), layout, cfg)
         splits = _split_files(seqs, files, cfg)
+    elif source == "rosbag":  # a skeleton topic of a ROS 2 / ROS 1 recording (hriml.data.rosbag)
+        seqs = bag_sequences(cfg)
+        splits = _split_files(seqs, [Path(s.source) for s in seqs], cfg)
     else:
-        raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv, inhard, cmu or mixed")
+        raise ValueError(f"data.source={source!r}: expected synthetic, bvh, csv, rosbag, inhard, cmu or mixed")
     phases = {k: cfg.get("train_phases", 1) if k == "train" else 1 for k in splits}
     splits = {k: [r.to_layout(layout) for s in v for r in _phases(s, fps, phases[k])] for k, v in splits.items()}
     if observed is not None:

@@ -20,23 +20,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from hriml.data.actions import ACTIONS, check_pixels, normalise_2d
+from hriml.data.action_features import ACTIONS, UNKNOWN, check_pixels, features_2d
 
 __all__ = ["ActionClassifier", "features_2d", "UNKNOWN"]
 
-UNKNOWN = -1  #: label ``predict`` gives a person it cannot classify (no neck or pelvis)
-
-
-def features_2d(X_pixels) -> tuple[np.ndarray, np.ndarray]:
-    """``(features (N, 3 J) float32, ok (N,) bool)``: normalised coordinates (NaN -> 0) then visibility flags.
-
-    ``ok`` is False where the sample could not be normalised (its features are all zero).
-    """
-    Xn = normalise_2d(X_pixels)
-    ok = np.isfinite(Xn[:, 0]).all(axis=-1)  # the neck is (0, 0) exactly where normalisation worked
-    vis = np.isfinite(Xn).all(axis=-1)
-    coords = np.where(vis[..., None], Xn, 0.0).reshape(len(Xn), 2 * Xn.shape[1])  # explicit: N may be 0
-    return np.concatenate([coords, vis.astype(np.float32)], axis=1).astype(np.float32), ok
 
 
 class ActionClassifier(nn.Module):

@@ -48,8 +48,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hriml.data.actions import ACTIONS
+from hriml.data.action_features import ACTIONS
 from hriml.data.pose3d_targets import encode_targets
+from hriml.onnx_sessions import open_session
 from hriml.perception.operators import identify_operators, load_action_classifier
 from hriml.perception.pose3d_inference import associate
 from hriml.perception.skeleton_tracker import SkeletonTracker
@@ -89,14 +90,8 @@ class ChainResult:
 
 
 class _OrtCNN:
-    def __init__(self, path: Path, threads: int | None):
-        import onnxruntime as ort  # the ONNX path only: a chain on a Pose3DNet or the oracle runs without it
-
-        so = ort.SessionOptions()
-        if threads:
-            so.intra_op_num_threads = int(threads)
-            so.inter_op_num_threads = 1
-        self.session = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    def __init__(self, path: Path, threads: int | None, providers=None):
+        self.session = open_session(path, int(threads) if threads else None, providers, "3D pose CNN ONNX file")
         names = [o.name for o in self.session.get_outputs()]
         inp = self.session.get_inputs()[0].name
         if names[:3] != ["heatmaps", "pafs", "locmaps"] or inp != "image":
@@ -127,18 +122,20 @@ class PerceptionChain:
     """CNN -> association -> actions -> tracker -> operators on one frame (see the module docstring).
 
     ``cnn``: a path to an ``.onnx`` file (ONNX Runtime) or a ``Pose3DNet``; ``None`` only with
-    ``maps="ground_truth"``. ``action``: a path to ``train_action``'s ``.pt`` (``load_action_classifier``), an
+    ``maps="ground_truth"``. ``action``: a path to ``train_action``'s ``.pt`` or to its ONNX export
+    (``load_action_classifier``), an
     object with ``predict(pixels (P, 15, 2)) -> labels (P,)``, or ``None`` (no action stage, no operators).
     ``tracker``: a :class:`SkeletonTracker` (default ``SkeletonTracker()``). ``n_operators``: the preset
     operator count. ``channels``: the image channels expected (default: the network's, else 2: depth,
     thermal). ``alpha_d``, ``paf_min``, ``order``: Algorithm 1's parameters. ``max_bone_m``: the bone-length
-    check (``None``: off); ``fill_2d``: the action input (both in the module docstring).
+    check (``None``: off); ``fill_2d``: the action input (both in the module docstring). ``providers``: ONNX
+    Runtime's execution providers for the ``.onnx`` CNN and action classifier (``None``: the CPU).
     """
 
     def __init__(self, cnn=None, action=None, tracker: SkeletonTracker | None = None, maps: str = "cnn",
                  n_operators: int = 0, threads: int | None = 1, alpha_d: float = 0.3, paf_min: float = 0.05,
                  order: str = "depth", channels: int | None = None, stride: int = 8, fill_2d: bool = True,
-                 max_bone_m: float | None = 0.8):
+                 max_bone_m: float | None = 0.8, providers=None):
         if maps not in MAPS:
             raise ValueError(f"PerceptionChain: maps must be one of {list(MAPS)}, got {maps!r}")
         if int(n_operators) != n_operators or n_operators < 0:
@@ -153,7 +150,7 @@ class PerceptionChain:
                                      "a Pose3DNet; a .ckpt loads with hriml.training.pose3d_module.load_pose3d_net)")
                 if not path.is_file():
                     raise FileNotFoundError(f"PerceptionChain: cnn={path}: no such file")
-                self.cnn = _OrtCNN(path, threads)
+                self.cnn = _OrtCNN(path, threads, providers)
             elif hasattr(cnn, "predict") and hasattr(cnn, "backbone"):
                 self.cnn = _TorchCNN(cnn)
             else:
@@ -162,7 +159,7 @@ class PerceptionChain:
             raise ValueError("PerceptionChain: maps='cnn' needs a cnn (an .onnx path or a Pose3DNet); "
                              "or use maps='ground_truth' (the oracle)")
         if isinstance(action, (str, Path)):
-            action = load_action_classifier(action)
+            action = load_action_classifier(action, providers=providers)
         if action is not None and not callable(getattr(action, "predict", None)):
             raise ValueError(f"PerceptionChain: action must be a .pt path or have predict(), got "
                              f"{type(action).__name__}")

@@ -10,19 +10,27 @@ Both are used by the perception chain (:mod:`hriml.perception.chain`) and by the
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from hriml import kinds
-from hriml.data.actions import ACTIONS
+import numpy as np
 
-__all__ = ["identify_operators", "load_action_classifier", "MODEL_KIND"]
+from hriml import kinds
+from hriml.data.action_features import ACTIONS, UNKNOWN, check_pixels, features_2d
+from hriml.onnx_sessions import open_session
+
+__all__ = ["identify_operators", "load_action_classifier", "OnnxActionClassifier", "MODEL_KIND"]
 
 MODEL_KIND = kinds.ACTION_CLASSIFIER
 
 
-def load_action_classifier(path):
-    """The :class:`ActionClassifier` saved by ``train_action`` (``torch.load(weights_only=True)``), eval mode."""
+def load_action_classifier(path, providers=None):
+    """The action classifier in ``path``: ``train_action``'s ``.pt`` as an :class:`ActionClassifier` (PyTorch,
+    ``torch.load(weights_only=True)``, eval mode) or ``hriml-export``'s ``.onnx`` as an
+    :class:`OnnxActionClassifier` (ONNX Runtime on ``providers``, no torch)."""
+    if Path(path).suffix.lower() == ".onnx":
+        return OnnxActionClassifier(path, providers=providers)
     import torch  # the classifier is a torch module: only loading one needs torch, the ONNX chain does not
 
     from hriml.models.action import ActionClassifier  # pulls torch (see above)
@@ -38,6 +46,41 @@ def load_action_classifier(path):
     net = ActionClassifier(hp["n_joints"], tuple(hp["hidden"]), hp["n_classes"])
     net.load_state_dict(ck["state_dict"])
     return net.eval()
+
+
+class OnnxActionClassifier:
+    """The action classifier's ONNX export (``hriml-export``, :mod:`hriml.runtime.export_action`) on ONNX Runtime:
+    the same ``predict`` / ``predict_proba`` as :class:`~hriml.models.action.ActionClassifier`, without torch."""
+
+    def __init__(self, path, providers=None, threads: int | None = 1):
+        p = Path(path)
+        if not p.is_file():
+            raise FileNotFoundError(f"action classifier {p}: no such ONNX file")
+        self.session = open_session(p, threads, providers, "action classifier ONNX file")
+        meta = self.session.get_modelmeta().custom_metadata_map
+        if meta.get("hriml.kind") != MODEL_KIND:
+            raise ValueError(f"action classifier {p}: hriml.kind is {meta.get('hriml.kind')!r}, expected "
+                             f"{MODEL_KIND!r} (an ONNX file of hriml-export ckpt=<action_classifier.pt>)")
+        if json.loads(meta.get("hriml.actions", "[]")) != list(ACTIONS):
+            raise ValueError(f"action classifier {p}: its labels {meta.get('hriml.actions')} are not {list(ACTIONS)}")
+        self.n_joints = int(meta["hriml.n_joints"])
+
+    def predict_proba(self, X_pixels) -> np.ndarray:
+        """Pixels ``(N, J, 2)`` (or ``(J, 2)``) -> class probabilities ``(N, n_classes)``; NaN rows if unknown."""
+        feats, ok = features_2d(check_pixels(X_pixels, "X_pixels", self.n_joints))
+        logits = self.session.run(["logits"], {"features": feats})[0].astype(np.float64)
+        e = np.exp(logits - logits.max(axis=1, keepdims=True))
+        p = (e / e.sum(axis=1, keepdims=True)).astype(np.float32)
+        p[~ok] = np.nan
+        return p
+
+    def predict(self, X_pixels) -> np.ndarray:
+        """Pixels -> labels ``(N,)`` int64 indexing ``ACTIONS``; ``-1`` if unknown."""
+        p = self.predict_proba(X_pixels)
+        ok = np.isfinite(p).all(axis=1)
+        out = np.full(len(p), UNKNOWN, dtype=np.int64)
+        out[ok] = p[ok].argmax(axis=1)
+        return out
 
 
 def _label_name(v) -> str | None:

@@ -38,6 +38,7 @@ import numpy as np
 
 from hriml import kinds
 from hriml.files import atomic_write
+from hriml.onnx_sessions import open_session
 from hriml.qsr.hmm import QTCClassifier, chain_to_indices
 
 __all__ = ["OnnxParityError", "OnnxQTCClassifier", "export_classifier", "pad_chains"]
@@ -185,18 +186,15 @@ def export_classifier(classifier: QTCClassifier, path: str | Path, dtype: str = 
 
 
 class OnnxQTCClassifier:
-    """ONNX Runtime twin of :class:`hriml.qsr.hmm.QTCClassifier` from a file of :func:`export_classifier`."""
+    """ONNX Runtime twin of :class:`hriml.qsr.hmm.QTCClassifier` from a file of :func:`export_classifier`, on
+    ``providers`` (``None``: the CPU; :func:`hriml.onnx_sessions.check_providers`) with ``threads`` intra-op
+    threads (``None``: ORT's default)."""
 
-    def __init__(self, path: str | Path):
-        import onnxruntime as ort  # optional: only where the ONNX twin runs
-
+    def __init__(self, path: str | Path, providers=None, threads: int | None = None):
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"QTC ONNX file {path}: not found")
-        try:
-            self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-        except Exception as err:  # ORT raises its own exception types for a corrupt file
-            raise ValueError(f"QTC ONNX file {path}: not a loadable ONNX model ({err})") from err
+        self.session = open_session(path, threads, providers, "QTC HMM ONNX model")
         meta = self.session.get_modelmeta().custom_metadata_map
         if meta.get("hriml.kind") != KIND:
             raise ValueError(f"QTC ONNX file {path}: hriml.kind is {meta.get('hriml.kind')!r}, expected {KIND!r}")

@@ -103,6 +103,7 @@ class ExportReport:
     nodes_ort: dict[str, int] = field(default_factory=dict)  # role -> nodes after ORT's graph optimisation
     seconds: float = 0.0
     mlflow_run_id: str | None = None
+    mlflow_model: dict | None = None  # model_uri, registered_name, version, alias (log_onnx_model)
 
     @property
     def max_error(self) -> float:
@@ -311,21 +312,29 @@ def _write_together(files: dict[str, Path], data: dict[str, bytes]) -> None:
 
 
 def export_onnx(ckpt: str | Path, out: str | Path | None = None, opset: int = 17, tolerance: float = 1e-4,
-                batch_sizes=(1, 3, 16), lengths=None, log_to_mlflow: bool = True) -> ExportReport:
+                batch_sizes=(1, 3, 16), lengths=None, log_to_mlflow: bool = True, register: str | None = None,
+                alias: str | None = "candidate") -> ExportReport:
     """Export the checkpoint ``ckpt`` to ONNX at ``out`` (default ``<run>/export/<model>.onnx``).
 
     Parity: ORT vs PyTorch at every ``(B, T)`` of ``batch_sizes`` x ``lengths`` (default ``(t_in, t_in + 7)``);
     beyond ``tolerance`` metres (max abs difference) raises :class:`ParityError` and writes nothing. With
     ``log_to_mlflow`` and ``<run>/metrics.json`` naming an ``mlflow_run_id``, the files are logged as that
-    run's artifacts under ``onnx/`` (best effort: a warning if the store cannot be reached).
+    run's artifacts under ``onnx/`` (best effort: a warning if the store cannot be reached), and the forecaster
+    as that run's MLflow model ``forecaster`` (signature and input example;
+    :func:`hriml.runtime.mlflow_models.log_onnx_model`). ``register``: also a new version of the registered model
+    of that name, with ``alias`` pointed at it (a checkpoint without a run gets one in experiment
+    ``hriml-export``); ``load_predictor("models:/<register>@<alias>")`` opens it.
     """
     t0 = time.perf_counter()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small recurrent models: one thread is fastest, and spared oversubscription
     try:
-        return _export(ckpt, out, opset, tolerance, batch_sizes, lengths, log_to_mlflow, t0)
+        report = _export(ckpt, out, opset, tolerance, batch_sizes, lengths, log_to_mlflow, t0)
     finally:
         torch.set_num_threads(threads)
+    if log_to_mlflow or register:
+        report.mlflow_model = _log_model(report, register, alias)
+    return report
 
 
 def _export(ckpt, out, opset, tolerance, batch_sizes, lengths, log_to_mlflow, t0) -> ExportReport:
@@ -593,6 +602,40 @@ def _log_to_mlflow(ckpt: Path, report: ExportReport) -> str | None:
     """Log the exported files to the checkpoint's MLflow run (``onnx/``); best effort, warns on failure."""
     return log_export_to_mlflow(ckpt, report.files.values(), {"export/parity_max_abs_m": report.max_error,
                                                               "export/nodes": float(report.nodes["forecaster"])})
+
+
+def _log_model(report: ExportReport, register: str | None, alias: str | None) -> dict | None:
+    """The forecaster as an MLflow model of the checkpoint's run (or of a new ``hriml-export`` run when
+    registering a checkpoint that has none); ``None`` without a run to log into."""
+    rid = report.mlflow_run_id or _run_id_of(report.checkpoint)
+    if rid is None and not register:
+        return None
+    import mlflow  # heavy optional dependency: only when an export is logged
+
+    from hriml.runtime.mlflow_models import log_onnx_model  # pulls mlflow (see above)
+    from hriml.training.tracking import resolve_tracking_uri  # brings hydra: logging only
+
+    uri = os.environ.get("MLFLOW_TRACKING_URI") or resolve_tracking_uri(None, Path.cwd())[0]
+    if rid is None:
+        mlflow.set_tracking_uri(uri)
+        mlflow.set_experiment("hriml-export")
+        with mlflow.start_run(run_name=f"export {report.model}") as run:
+            rid = run.info.run_id
+            mlflow.set_tag("hriml.checkpoint", str(report.checkpoint))
+    meta = _onnx_meta(report.path)
+    example = parity_poses(meta["layout"], float(meta["fps"]), 2, int(meta["t_in"]), seed=0)
+    info = log_onnx_model(rid, report.path, example, uri, register, alias)
+    log.info("MLflow model %s%s", info["model_uri"],
+             f" registered as {register} version {info['version']} (alias {alias})" if register else "")
+    return info
+
+
+def _onnx_meta(path: Path) -> dict:
+    """The ``hriml.*`` metadata of an exported file (without the prefix)."""
+    import onnx  # heavy optional dependency: the runtime reads ONNX files without it
+
+    model = onnx.load(str(path), load_external_data=False)
+    return {p.key[len("hriml."):]: p.value for p in model.metadata_props if p.key.startswith("hriml.")}
 
 
 def log_export_to_mlflow(ckpt: str | Path, files, metrics: dict[str, float]) -> str | None:

@@ -40,6 +40,8 @@ import numpy as np
 
 from hriml import kinds
 from hriml.checks import NonFiniteError
+from hriml.onnx_sessions import open_session, session_options
+from hriml.runtime.mlflow_models import download_model, is_model_uri
 from hriml.skeleton import get_layout
 
 __all__ = [
@@ -361,31 +363,11 @@ class TorchPredictor(_Common):
 # --------------------------------------------------------------------------------------------------------
 # ONNX Runtime backend
 
-def make_session_options(threads: int | None = None):
-    """ORT session options as benchmarks state them: ``intra_op_num_threads=threads`` (``None``: ORT's
-    default), one inter-op thread, sequential execution, all graph optimisations."""
-    import onnxruntime as ort  # ONNX models only: a checkpoint needs no onnxruntime
-
-    so = ort.SessionOptions()
-    if threads is not None:
-        if int(threads) != threads or threads < 1:
-            raise ValueError(f"threads must be an integer >= 1 or None (ORT's default), got {threads!r}")
-        so.intra_op_num_threads = int(threads)
-    so.inter_op_num_threads = 1
-    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    return so
+make_session_options = session_options  # the name the exporter and the benchmarks use
 
 
-def _open_session(path: Path, threads: int | None, what: str = "ONNX file"):
-    import onnxruntime as ort  # ONNX models only: a checkpoint needs no onnxruntime
-
-    try:
-        return ort.InferenceSession(str(path), sess_options=make_session_options(threads),
-                                    providers=["CPUExecutionProvider"])
-    except Exception as e:  # InvalidProtobuf, InvalidGraph, Fail, NotImplemented ... from the C++ side
-        msg = str(e).strip().splitlines()[0][:300] if str(e).strip() else type(e).__name__
-        raise ValueError(f"{path}: not a loadable {what} ({type(e).__name__}: {msg})") from None
+def _open_session(path: Path, threads: int | None, what: str = "ONNX file", providers=None):
+    return open_session(path, threads, providers, what)
 
 
 # the graph interface of hriml-export's 3D pose CNN (hriml.runtime.export_pose3d), for files without metadata
@@ -511,21 +493,23 @@ class OnnxPredictor(_Common):
     optimisations are on (:func:`make_session_options`). ``beam_width`` as in :class:`TorchPredictor`; for a
     mixture model with a width above 1 the sidecar encoder and decoder-step graphs are loaded and the beam
     loop runs in NumPy. ``session`` is the forecaster graph's ``InferenceSession``; ``ort_version`` and
-    ``threads`` go beside any timing.
+    ``threads`` go beside any timing. ``providers``: ORT's execution providers (``None``: the CPU; ``"cuda"``,
+    ``"tensorrt"`` or ORT's names where installed; :func:`hriml.onnx_sessions.check_providers`).
     """
 
     backend = "onnxruntime"
 
-    def __init__(self, path: str | Path, threads: int | None = None, beam_width: int | None = None):
+    def __init__(self, path: str | Path, threads: int | None = None, beam_width: int | None = None,
+                 providers=None):
         import onnxruntime as ort  # ONNX models only: a checkpoint needs no onnxruntime
 
         path = Path(str(path)).expanduser()
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such ONNX file")
         self.path, self.source = path, str(path)
-        self.threads = threads
+        self.threads, self.providers = threads, providers
         self.ort_version = ort.__version__
-        self.session = _open_session(path, threads)
+        self.session = _open_session(path, threads, providers=providers)
         self.metadata = read_metadata(self.session, path)
         m = _parse_meta(self.metadata, path)
         if m["role"] != "forecaster":
@@ -563,7 +547,7 @@ class OnnxPredictor(_Common):
             if not p.is_file():
                 raise FileNotFoundError(f"{p}: the {role} graph of {self.path.name} is missing (it is written "
                                         f"next to it by hriml-export)")
-            sess = _open_session(p, self.threads, f"{role} graph")
+            sess = _open_session(p, self.threads, f"{role} graph", self.providers)
             meta = read_metadata(sess, p)
             if meta.get("role") != role or meta.get("export_id") != self.metadata.get("export_id"):
                 raise ValueError(f"{p}: not the {role} graph exported together with {self.path.name} "
@@ -614,12 +598,17 @@ def _kind_of(path: Path) -> str:
 
 
 def load_predictor(path: str | Path, backend: str | None = None, threads: int | None = None,
-                   beam_width: int | None = None) -> Predictor:
+                   beam_width: int | None = None, providers=None) -> Predictor:
     """Open a checkpoint (``.ckpt`` -> :class:`TorchPredictor`) or an ``hriml-export`` ONNX file
-    (``.onnx`` -> :class:`OnnxPredictor`). ``backend`` (``"torch"`` / ``"onnxruntime"``), when given, must
-    match the file. Clear errors for a missing file, an unreadable or foreign file, missing metadata and a
-    checkpoint of another model.
+    (``.onnx`` -> :class:`OnnxPredictor`, on ``providers``: ``None`` the CPU, else e.g. ``["cuda", "cpu"]``), or
+    a registered MLflow model (``models:/<name>@candidate``, ``models:/<name>/<version>``, ``runs:/...``: its
+    ``.onnx`` is downloaded, :mod:`hriml.runtime.mlflow_models`).
+    ``backend`` (``"torch"`` / ``"onnxruntime"``), when given, must match the file. Clear errors for a missing
+    file, an unreadable or foreign file, missing metadata, a checkpoint of another model and a provider that is
+    not installed.
     """
+    if is_model_uri(path):  # models:/<name>@<alias>, models:/<name>/<version>, runs:/<run>/<path>
+        return OnnxPredictor(download_model(path), threads=threads, beam_width=beam_width, providers=providers)
     p = Path(str(path)).expanduser()
     if not p.exists():
         if p.suffix.lower() == ".onnx":
@@ -640,4 +629,4 @@ def load_predictor(path: str | Path, backend: str | None = None, threads: int | 
         return TorchPredictor.from_checkpoint(p, beam_width=beam_width, threads=threads)
     if backend == "torch":
         raise ValueError(f"{p}: backend 'torch' needs a .ckpt checkpoint, this is an ONNX file")
-    return OnnxPredictor(p, threads=threads, beam_width=beam_width)
+    return OnnxPredictor(p, threads=threads, beam_width=beam_width, providers=providers)

@@ -43,7 +43,7 @@ from hriml.perception.passby_tracking import (
 )
 from hriml.qsr.qtc import OnlineQTC
 from hriml.qsr.states import state_index
-from hriml.tables import pyplot
+from hriml.tables import new_figure, save_figure
 from hriml.training.tracking import log_replay_run
 
 log = logging.getLogger("hriml.replay")
@@ -273,9 +273,8 @@ def _markdown(table, timing, source, settings, how, margin, n) -> str:
 
 
 def _figure(rec: pd.DataFrame, fr: pd.DataFrame, path: Path) -> None:
-    plt = pyplot()
-
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    fig = new_figure((11, 4))
+    ax = fig.subplots(1, 2)
     for timing, g in rec.groupby("timing", sort=False):
         ax[0].hist(g["lead_before_closest_s"].dropna(), bins=np.arange(0, 8.25, 0.25), alpha=0.5, label=timing)
     ax[0].set(xlabel="decision lead before closest approach (s)", ylabel="encounters",
@@ -286,10 +285,7 @@ def _figure(rec: pd.DataFrame, fr: pd.DataFrame, path: Path) -> None:
     ax[1].set(xlabel="ms per frame", ylabel="frames", title="Per-frame cost")
     ax[1].legend()
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path, dpi=110)
 
 
 def _log_mlflow(scn: dict, summary: dict, out: Path) -> str | None:

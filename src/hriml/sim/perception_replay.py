@@ -52,7 +52,7 @@ from hriml.sensing.frames import RigidTransform
 from hriml.sensing.pinhole import Intrinsics
 from hriml.sim.multihuman import BASE_HEIGHT, TASKS, Percept, run_task
 from hriml.skeleton import convert_layout
-from hriml.tables import pyplot, write_table
+from hriml.tables import new_figure, save_figure, write_table
 
 __all__ = ["SCENE_FROM_BASE", "WALL_BASE_X", "multihuman_camera", "render_people", "ChainPerception",
            "build_chain", "perception_replay", "SCENARIO_KEYS"]
@@ -243,11 +243,11 @@ _TASK_KEYS = {"safety": ("safety_rate", "trajectories", "contacts", "timeouts", 
 def _figures(out: Path, stats: pd.DataFrame, hook: ChainPerception, oracle: bool) -> list[Path]:
     from hriml.models.pose3d import limbs_of  # the CNN's module brings torch: figures only
 
-    plt = pyplot()
     figs = []
     s = stats.set_index("stage")["mean_ms"]
     parts = [(n, v) for n, v in s.items() if not n.startswith(("chain total", "end-to-end", "render"))]
-    fig, ax = plt.subplots(figsize=(6.5, 3.2))
+    fig = new_figure((6.5, 3.2))
+    ax = fig.subplots()
     left = 0.0
     for n, v in parts:
         name = "maps from the truth (oracle)" if oracle and n == "cnn" else n.split(" (")[0]
@@ -260,15 +260,13 @@ def _figures(out: Path, stats: pd.DataFrame, hook: ChainPerception, oracle: bool
     ax.set_xlabel("ms per frame (mean)")
     ax.set_title("Perception chain + control, per frame")
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
-    figs.append(out / "figures" / "latency.png")
-    figs[-1].parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(figs[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    figs.append(save_figure(fig, out / "figures" / "latency.png", dpi=110, bbox_inches="tight"))
     if hook.keep:
         reg = [f for f in hook.keep if f["registration"]]
         task = [f for f in hook.keep if not f["registration"]]
         shown = reg[:1] + task[len(task) // 2:len(task) // 2 + 1]
-        fig, axes = plt.subplots(1, len(shown), figsize=(5.2 * len(shown), 3.2), squeeze=False)
+        fig = new_figure((5.2 * len(shown), 3.2))
+        axes = fig.subplots(1, len(shown), squeeze=False)
         for ax, f in zip(axes[0], shown):
             ax.imshow(f["depth"], cmap="gray_r", vmin=0.5, vmax=6.0)
             res = f["result"]
@@ -283,9 +281,7 @@ def _figures(out: Path, stats: pd.DataFrame, hook: ChainPerception, oracle: bool
                 ax.text(nk[0], nk[1] - 12, f"id {res.ids[k]} {lab}", color=c, fontsize=7, ha="center")
             ax.set_title(f"t = {f['t']:.1f} s" + (" (registration)" if f["registration"] else ""), fontsize=8)
             ax.axis("off")
-        figs.append(out / "figures" / "frame.png")
-        fig.savefig(figs[-1], dpi=110, bbox_inches="tight")
-        plt.close(fig)
+        figs.append(save_figure(fig, out / "figures" / "frame.png", dpi=110, bbox_inches="tight"))
     return figs
 
 

@@ -22,9 +22,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from hriml.tables import pyplot
+from hriml.tables import new_figure, save_figure
 
-__all__ = ["records_frame", "rmse_table", "reaction_table", "timing_table", "plot_hand_following", "plot_reactions"]
+__all__ = ["records_frame", "rmse_table", "reaction_table", "timing_table", "plot_hand_following", "plot_reactions",
+           "predictor_colours"]
+
+PALETTE = ["tab:blue", "tab:purple", "tab:orange", "tab:brown", "tab:olive", "tab:cyan"]  # predictors, in order
 
 _DIRECTIONS = (("X", "rmse_x"), ("Y", "rmse_y"), ("Z", "rmse_z"), ("Overall", "rmse"))
 
@@ -96,19 +99,24 @@ def timing_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def predictor_colours(names, reference: str) -> dict[str, str]:
+    """The colour of each predictor in the replay's figures: the reference red, the others in order from
+    :data:`PALETTE`."""
+    colours = {reference: "tab:red"}
+    for i, p in enumerate(dict.fromkeys(n for n in names if n != reference)):
+        colours[p] = PALETTE[i % len(PALETTE)]
+    return colours
+
+
 def plot_hand_following(records, path: Path, variant: str, reference: str = "zero_velocity",
                         window_s: float = 12.0) -> Path:
     """Fig. 5: top, the hand (green) and the end effector of every predictor along X, Y (depth) and Z over the
     first ``window_s`` s of motion; below, the distribution of the tracking error over all traced runs."""
-    plt = pyplot()
     traced = [r for r in records if r.variant == variant and r.trace is not None]
     if not traced:
         raise ValueError(f"plot_hand_following: no traced run of variant {variant!r}")
-    colours = {reference: "tab:red"}
-    palette = ["tab:blue", "tab:purple", "tab:orange", "tab:brown", "tab:olive", "tab:cyan"]
-    for i, p in enumerate(dict.fromkeys(r.predictor for r in traced if r.predictor != reference)):
-        colours[p] = palette[i % len(palette)]
-    fig = plt.figure(figsize=(10, 10))
+    colours = predictor_colours([r.predictor for r in traced], reference)
+    fig = new_figure((10, 10))
     grid = fig.add_gridspec(4, 1, height_ratios=[1, 1, 1, 1.4], hspace=0.5)
     first = traced[0].trace
     t = first["t"]
@@ -140,18 +148,15 @@ def plot_hand_following(records, path: Path, variant: str, reference: str = "zer
     n_reps = len({r.rep for r in traced})
     ax2.set_title(f"distribution of the tracking error ({n_reps} repetitions)")
     ax2.legend(fontsize=8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110, bbox_inches="tight")
 
 
 def plot_reactions(table: pd.DataFrame, path: Path, title: str) -> Path:
     """Reaction time per plane and predictor (bars, SD whiskers), the true crossing as a black tick."""
-    plt = pyplot()
     spaces = list(dict.fromkeys(table["space"]))
     preds = list(dict.fromkeys(table["predictor"]))
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig = new_figure((8, 4.2))
+    ax = fig.subplots()
     w = 0.8 / max(len(preds), 1)
     for j, p in enumerate(preds):
         s = table[table["predictor"] == p].set_index("space").reindex(spaces)
@@ -164,7 +169,4 @@ def plot_reactions(table: pd.DataFrame, path: Path, title: str) -> Path:
     ax.set_title(title)
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110, bbox_inches="tight")

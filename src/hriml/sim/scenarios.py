@@ -201,6 +201,8 @@ class Scenario:
                     t3 = time.perf_counter()
                     metrics, trace = self._control(variant, ref, t_hi, poses_hi, info, keep_trace=rep < trace_reps)
                     t4 = time.perf_counter()
+                    if trace is not None:  # the loop's input and per-tick output, for hriml.sim.record
+                        trace.update(sensed=obs, prediction=ref.position, prediction_ok=ref.ok)
                     metrics.update(n_fallback_ticks=ref.n_fallback, n_held_ticks=ref.n_held,
                                    ok_share=float(ref.ok.mean()),
                                    first_refusal=ref.first_error or "")

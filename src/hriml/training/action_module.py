@@ -2,19 +2,25 @@
 classifier's loader are in :mod:`hriml.perception.operators`).
 
 Recipe (§5.2): Adagrad, lr 3e-3, batch 512, cross-entropy, 100 epochs, on the synthetic action data of
-``hriml.data.actions`` (CPU, Lightning). The held-out split is by subject: ``test_subjects`` of the 16
-synthetic subjects (drawn with the seed) never appear in training. ``train_action`` writes into ``out_dir``:
+``hriml.data.actions`` (CPU, Lightning). The held-out split is by subject
+(:class:`~hriml.data.action_samples.ActionDataModule`): ``test_subjects`` of the 16 synthetic subjects (drawn
+with the seed) never appear in training.
 
+``hriml-train task=action`` (``conf/task/action.yaml``, :class:`hriml.training.tasks.ActionTask`) trains it with
+the shared runner (:func:`hriml.training.runner.run_task`: Lightning's trainer from ``trainer/action.yaml`` and
+``callbacks/action.yaml``, resume from ``ckpt_path``, fit, best checkpoint, one MLflow run); :func:`train_action`
+is the same run from Python. The run folder gets:
+
+- ``checkpoints/last.ckpt``: written at the end of every epoch (resume with ``ckpt_path=last``); there is no
+  validation split, so the best checkpoint is the last one.
 - ``confusion.csv`` / ``confusion.md``: rows = true action, columns = predicted action, percent of the row,
   plus each class's accuracy (the diagonal) and its sample count. (The seed's Table II prints the transpose:
   its *columns* sum to 100, so its columns are the true classes.)
 - ``action_classifier.pt``: ``{"kind", "state_dict", "hparams", "actions", "normalisation"}``, loadable with
   ``torch.load(path, weights_only=True)``; :func:`~hriml.perception.operators.load_action_classifier`
-  rebuilds the network.
-
-``hriml-train task=action`` (``conf/task/action.yaml``, :class:`hriml.training.tasks.ActionTask`) runs
-``train_action`` into the run folder, plus ``metrics.json`` and, with ``logger.enabled``, one MLflow run
-(parameters, the per-epoch training loss, the test metrics and the run folder's files).
+  rebuilds the network (``hriml-export`` reads it too).
+- ``metrics.json`` and ``config.yaml``; with ``logger.enabled``, an MLflow run (the parameters, the per-epoch
+  training loss, the test metrics and these files).
 
 Hand-written: the data split, the confusion tables and the run's files; Lightning runs the training loop and
 MLflow stores the run.
@@ -23,21 +29,28 @@ MLflow stores the run.
 from __future__ import annotations
 
 import logging
+import tempfile
 import time
 from pathlib import Path
 
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, TensorDataset
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from hydra.utils import instantiate
+from omegaconf import DictConfig
 
 from hriml import kinds
-from hriml.data.actions import ACTIONS, make_action_dataset
+from hriml.data.actions import ACTIONS
 from hriml.files import atomic_write, atomic_write_text
-from hriml.models.action import ActionClassifier, features_2d
+from hriml.models.action import ActionClassifier
+from hriml.training.checkpoint import load_checkpoint
 from hriml.training.metrics import check_loss
+from hriml.training.runner import run_task
 
-__all__ = ["ActionModule", "train_action", "confusion_matrix", "MODEL_KIND"]
+__all__ = ["ActionModule", "EpochLog", "build_action_module", "load_best", "evaluate_action", "train_action",
+           "write_classifier", "confusion_matrix", "MODEL_KIND"]
 
 log = logging.getLogger("hriml.train")
 
@@ -67,8 +80,9 @@ class ActionModule(L.LightningModule):
         return torch.optim.Adagrad(self.parameters(), lr=self.hparams.lr)
 
 
-class _EpochLog(L.Callback):
-    """Keeps the mean training loss of every epoch; logs a line every ``every`` epochs (0: never)."""
+class EpochLog(L.Callback):
+    """Keeps the mean training loss of every epoch (``losses``, also in each checkpoint, so a resumed run has them
+    all); logs a line every ``every`` epochs (0: never)."""
 
     def __init__(self, every: int = 0):
         self.every, self.losses = int(every), []
@@ -81,6 +95,12 @@ class _EpochLog(L.Callback):
         if self.every and (e % self.every == 0 or e == trainer.max_epochs):
             log.info("epoch %d/%d: train loss %.4f (%.1f s)", e, trainer.max_epochs, self.losses[-1],
                      time.perf_counter() - self.t0)
+
+    def state_dict(self) -> dict:
+        return {"losses": list(self.losses)}
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        self.losses = list(state_dict["losses"])
 
 
 def confusion_matrix(y_true, y_pred, n_classes: int = len(ACTIONS)) -> np.ndarray:
@@ -115,6 +135,30 @@ def _atomic_torch_save(obj, path: Path) -> None:
     atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
 
+def build_action_module(hidden, lr: float, seed: int) -> ActionModule:
+    """An untrained :class:`ActionModule` whose weights are drawn right after seeding everything with ``seed``."""
+    L.seed_everything(seed, workers=False, verbose=False)
+    return ActionModule(15, tuple(int(h) for h in hidden), len(ACTIONS), lr)
+
+
+def load_best(module: ActionModule, path: str | Path) -> list[float]:
+    """Load the weights of the run's checkpoint ``path`` into ``module``; return the run's mean training loss per
+    epoch (the :class:`EpochLog` state in it: every epoch, also those before a resume)."""
+    ckpt = load_checkpoint(path)
+    module.load_state_dict(ckpt["state_dict"])
+    return list(ckpt.get("callbacks", {}).get(EpochLog.__qualname__, {}).get("losses", []))
+
+
+def evaluate_action(net: ActionClassifier, test_pixels: np.ndarray, test_labels: np.ndarray) -> dict:
+    """``{"accuracy", "per_class" (action -> %), "confusion" (counts, rows true)}`` of ``net`` on the test samples
+    (one that cannot be normalised is predicted ``-1`` and not counted)."""
+    pred = net.eval().predict(test_pixels)
+    C = confusion_matrix(test_labels, pred)
+    acc = float(np.trace(C) / max(C.sum(), 1) * 100.0)
+    per_class = {a: float(100.0 * C[i, i] / max(C[i].sum(), 1)) for i, a in enumerate(ACTIONS)}
+    return {"accuracy": acc, "per_class": per_class, "confusion": C}
+
+
 def train_action(
     n_per_class: int = 8000,
     epochs: int = 100,
@@ -127,54 +171,39 @@ def train_action(
     test_subjects: int = 4,
     log_every: int = 0,
 ) -> dict:
-    """Generate the data, train with Lightning on the CPU, evaluate on held-out subjects.
+    """``hriml-train task=action logger=none`` with these settings, from Python: the same task, trainer and
+    callbacks (:func:`~hriml.training.runner.run_task`) into the run folder ``out_dir`` (``None``: a temporary
+    folder, removed afterwards).
 
     Returns ``{"accuracy", "per_class" (action -> %), "confusion" (counts, rows true), "train_time_s",
-    "n_train", "n_test", "test_subjects", "model" (the trained ActionClassifier), "out_dir", "losses" (mean
-    training loss per epoch)}``. ``log_every``: log a progress line every that many epochs (0: silent).
+    "data_time_s", "n_train", "n_test", "test_subjects", "model" (the trained ActionClassifier), "out_dir", "losses"
+    (mean training loss per epoch)}``. ``log_every``: log a progress line every that many epochs (0: silent).
     """
-    if not 0 < test_subjects < n_subjects:
-        raise ValueError(f"train_action: test_subjects must be in 1..{n_subjects - 1}, got {test_subjects}")
-    t0 = time.perf_counter()
-    X, y, meta = make_action_dataset(n_per_class, seed=seed, n_subjects=n_subjects)
-    t_data = time.perf_counter() - t0
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x7E5]))
-    test_ids = np.sort(rng.choice(n_subjects, test_subjects, replace=False))
-    test = np.isin(meta["subject"], test_ids)
-    feats, ok = features_2d(X)
-    tr, te = ~test & ok, test & ok
-    L.seed_everything(seed, workers=False, verbose=False)
-    module = ActionModule(15, hidden, len(ACTIONS), lr)
-    ds = TensorDataset(torch.from_numpy(feats[tr]), torch.from_numpy(y[tr]))
-    loader = DataLoader(ds, batch_size=batch_size, shuffle=True, generator=torch.Generator().manual_seed(seed))
-    progress = _EpochLog(log_every)
-    trainer = L.Trainer(max_epochs=epochs, accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False, deterministic=False,
-                        callbacks=[progress])
-    t1 = time.perf_counter()
-    trainer.fit(module, loader)
-    t_train = time.perf_counter() - t1
-    net = module.net.eval()
-    pred = net.predict(X[test])
-    C = confusion_matrix(y[test], pred)
-    acc = float(np.trace(C) / max(C.sum(), 1) * 100.0)
-    per_class = {a: float(100.0 * C[i, i] / max(C[i].sum(), 1)) for i, a in enumerate(ACTIONS)}
-    result = {
-        "accuracy": acc, "per_class": per_class, "confusion": C, "train_time_s": t_train, "data_time_s": t_data,
-        "n_train": int(tr.sum()), "n_test": int(te.sum()),
-        "test_subjects": [meta["subject_ids"][i] for i in test_ids], "model": net, "out_dir": None,
-        "losses": progress.losses,
-    }  # fmt: skip
-    if out_dir is not None:
-        hp = {"n_joints": 15, "hidden": list(hidden), "n_classes": len(ACTIONS), "lr": lr, "epochs": epochs,
-              "batch_size": batch_size, "seed": seed, "n_per_class": n_per_class}
-        _write_classifier(result, Path(out_dir), hp)
-    return result
+    settings = {"n_per_class": int(n_per_class), "epochs": int(epochs), "batch_size": int(batch_size),
+                "lr": repr(float(lr)), "hidden": "[" + ",".join(str(int(h)) for h in hidden) + "]",
+                "n_subjects": int(n_subjects), "test_subjects": int(test_subjects), "log_every": int(log_every)}
+    cfg = _compose_train(["task=action", "logger=none", f"seed={int(seed)}",
+                          *(f"action.{k}={v}" for k, v in settings.items())])
+    task = instantiate(cfg.task)
+    with tempfile.TemporaryDirectory(prefix="hriml_action_") as tmp:
+        run_task(task, cfg, out_dir if out_dir is not None else tmp)
+    return {**task.result, "out_dir": None if out_dir is None else str(out_dir)}
 
 
-def _write_classifier(result: dict, out: Path, hp: dict) -> None:
-    """``confusion.{csv,md}`` and ``action_classifier.pt`` of :func:`train_action`'s ``result`` (``hp``: its
-    settings) into ``out``; sets ``result["out_dir"]``."""
+def _compose_train(overrides: list[str]) -> DictConfig:
+    """``hriml-train``'s config with ``overrides`` (inside a Hydra app or ``initialize()`` block: with its own)."""
+    if GlobalHydra.instance().is_initialized():
+        return compose("train", overrides=overrides)
+    with initialize_config_module("hriml.conf", version_base="1.3"):
+        return compose("train", overrides=overrides)
+
+
+def write_classifier(result: dict, out: Path, settings: dict, seed: int) -> None:
+    """``confusion.{csv,md}`` and ``action_classifier.pt`` (the trained ``result["model"]``) of an action run's
+    ``result`` (see :func:`train_action`; ``settings``: its ``action`` config, ``seed`` its seed) into ``out``."""
+    hp = {"n_joints": 15, "hidden": [int(h) for h in settings["hidden"]], "n_classes": len(ACTIONS),
+          "lr": settings["lr"], "epochs": settings["epochs"], "batch_size": settings["batch_size"], "seed": int(seed),
+          "n_per_class": settings["n_per_class"]}
     extra = (f"Data: make_action_dataset(n_per_class={hp['n_per_class']}, seed={hp['seed']}); train "
              f"{result['n_train']} samples, test {result['n_test']} samples of subjects "
              f"{', '.join(result['test_subjects'])}. Training: {hp['epochs']} epochs, batch {hp['batch_size']}, "
@@ -185,4 +214,3 @@ def _write_classifier(result: dict, out: Path, hp: dict) -> None:
         "kind": MODEL_KIND, "state_dict": result["model"].state_dict(), "hparams": hp,
         "actions": list(ACTIONS), "normalisation": "hriml.data.actions.normalise_2d (neck, |neck-pelvis|)",
     }, out / "action_classifier.pt")  # fmt: skip
-    result["out_dir"] = str(out)

@@ -17,7 +17,7 @@ import torch
 from hriml.data.windows import WindowDataset
 from hriml.files import atomic_write_text  # noqa: F401  (re-exported)
 from hriml.skeleton import get_layout
-from hriml.tables import pyplot
+from hriml.tables import new_figure, save_figure
 from hriml.training.metrics import (
     BASELINES,
     HORIZONS_MS,
@@ -215,8 +215,6 @@ def _write_breakdowns(result: dict, out_dir: Path, fps: float, relative: str) ->
 
 def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joint: str = "r_wrist") -> list[Path]:
     """Figures: true vs predicted wrist trajectories on a few test windows, and error vs horizon."""
-    plt = pyplot()
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     ex, per_step = result["examples"], result["per_step"]
@@ -228,7 +226,8 @@ def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joi
     t_in, t_out = past.shape[1], target.shape[1]
     tp = (np.arange(t_in) - t_in + 1) / fps
     tf = np.arange(1, t_out + 1) / fps
-    fig, axes = plt.subplots(len(picks), 3, figsize=(12, 3 * len(picks)), squeeze=False)
+    fig = new_figure((12, 3 * len(picks)))
+    axes = fig.subplots(len(picks), 3, squeeze=False)
     styles = {"model": ("C0", "-"), "zero_velocity": ("C7", ":"), "constant_velocity": ("C2", "--")}
     for r, w in enumerate(picks):
         for c, axis in enumerate("xyz"):
@@ -244,11 +243,10 @@ def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joi
             ax.set_ylabel("m")
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    p1 = out_dir / "wrist_trajectories.png"
-    fig.savefig(p1, dpi=90)
-    plt.close(fig)
+    p1 = save_figure(fig, out_dir / "wrist_trajectories.png", dpi=90)
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = new_figure((6, 4))
+    ax = fig.subplots()
     for name, g in per_step.groupby("method", sort=False):
         col, ls = styles.get(name, (None, "-"))
         ax.plot(g["time_ms"], g["mpjpe_mm"], marker="o", ms=3, color=col, ls=ls, label=name)
@@ -259,7 +257,5 @@ def plot_results(result: dict, out_dir: str | Path, layout: str, fps: float, joi
     ax.set_title(f"error vs horizon ({result['n_windows']} windows)")
     ax.legend()
     fig.tight_layout()
-    p2 = out_dir / "error_vs_horizon.png"
-    fig.savefig(p2, dpi=90)
-    plt.close(fig)
+    p2 = save_figure(fig, out_dir / "error_vs_horizon.png", dpi=90)
     return [p1, p2]

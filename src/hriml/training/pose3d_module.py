@@ -35,11 +35,11 @@ from scipy.optimize import linear_sum_assignment
 from hriml import kinds
 from hriml.data.pose3d_frames import SceneFrames
 from hriml.data.scenes import OCCLUSION_BINS, occlusion_level
-from hriml.files import atomic_write, atomic_write_text
+from hriml.files import atomic_write_text
 from hriml.models.pose3d import Pose3DNet, limbs_of, pose3d_loss
 from hriml.perception.pose3d_inference import associate
 from hriml.perception.skeleton_tracker import mean_joint_distances
-from hriml.tables import pyplot, write_table
+from hriml.tables import new_figure, save_figure, write_table
 from hriml.training.checkpoint import load_checkpoint
 from hriml.training.metrics import check_loss
 
@@ -243,12 +243,11 @@ def load_pose3d_net(path) -> Pose3DNet:
 
 # ------------------------------------------------------------------------------------------ the run
 def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3DNet, out: Path) -> list[Path]:
-    plt = pyplot()
-
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     occ = tables["by_occlusion"]
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig = new_figure((10, 3.6))
+    ax = fig.subplots(1, 2)
     bins = [b for b in OCCLUSION_BINS if b in set(occ["occlusion_bin"].astype(str))]
     x = np.arange(len(bins))
     for i, o in enumerate(("depth", "paf")):
@@ -263,10 +262,7 @@ def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3D
         a.set_title(t)
         a.legend()
     fig.tight_layout()
-    p = out / "mpjpe_by_occlusion.png"
-    atomic_write(p, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save_figure(fig, out / "mpjpe_by_occlusion.png", dpi=110))
 
     # one test frame with the most people: the input and the recovered skeletons over it
     k = max(range(len(dataset)), key=lambda i: (dataset.frames[i]["n_people"], -i))
@@ -275,7 +271,8 @@ def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3D
         o = net.predict(torch.from_numpy(img[None]))
     people = associate(o["heatmaps"][0].numpy(), o["pafs"][0].numpy(), o["locmaps"][0].numpy(),
                        dataset.camera.intrinsics.K)
-    fig, ax = plt.subplots(1, 2, figsize=(11, 3.4))
+    fig = new_figure((11, 3.4))
+    ax = fig.subplots(1, 2)
     ax[0].imshow(img[0], cmap="viridis")
     ax[0].set_title("depth input (m)")
     ax[1].imshow(img[-1], cmap="inferno")
@@ -291,10 +288,7 @@ def _plot(tables: dict, records: pd.DataFrame, dataset: SceneFrames, net: Pose3D
     for a in ax:
         a.axis("off")
     fig.tight_layout()
-    p = out / "example_frame.png"
-    atomic_write(p, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save_figure(fig, out / "example_frame.png", dpi=110))
     return paths
 
 

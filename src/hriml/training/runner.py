@@ -2,11 +2,11 @@
 
 :func:`run_task` prepares the run folder (``config.yaml``, the seed, torch's threads), then
 
-- a :class:`LightningTask` (the forecaster, the 3D pose CNN): builds Lightning's trainer from ``cfg.trainer``,
-  ``cfg.callbacks`` and ``cfg.logger`` (checkpoints in ``<run>/checkpoints``), resumes from ``ckpt_path``, logs
-  the config as the MLflow run's parameters, fits, picks the best checkpoint (the ``ModelCheckpoint``'s, else
-  ``last.ckpt``) and has the task evaluate it;
-- a :class:`PlainTask` (the action classifier, the QTC HMMs, trained without the shared trainer): runs it;
+- a :class:`LightningTask` (the forecaster, the 3D pose CNN, the action classifier): builds Lightning's trainer
+  from ``cfg.trainer``, ``cfg.callbacks`` and ``cfg.logger`` (checkpoints in ``<run>/checkpoints``), resumes from
+  ``ckpt_path``, logs the config as the MLflow run's parameters, fits, picks the best checkpoint (the
+  ``ModelCheckpoint``'s, else ``last.ckpt``) and has the task evaluate it;
+- a :class:`PlainTask` (the QTC HMMs, trained without the shared trainer): runs it;
 
 and writes the finished run to MLflow with :func:`hriml.training.tracking.write_run` when ``logger.enabled``
 (into the run Lightning's logger opened, or a new one), adding ``mlflow_run_id`` to ``metrics.json``.

@@ -7,8 +7,8 @@
 - :class:`ActionTask` (``task=action``): seed 002's action classifier; its settings: ``action``.
 - :class:`QtcHmmTask` (``task=qtc_hmm``): the QTC HMMs of seed 003's pass-by experiment; settings: ``qtc_hmm``.
 
-The first two are trained by the shared Lightning trainer (``trainer``, ``callbacks``, ``ckpt_path``); the other
-two train themselves. A task's composed config holds its own keys only; an unknown key is one error naming it
+The first three are trained by the shared Lightning trainer (``trainer``, ``callbacks``, ``ckpt_path``); the QTC
+HMMs train themselves. A task's composed config holds its own keys only; an unknown key is one error naming it
 (Hydra's struct mode; a ``+key=`` that gets past it is named by the task's own check).
 """
 
@@ -24,12 +24,13 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from hriml.data.action_samples import ActionDataModule
 from hriml.data.pose3d_frames import Pose3DDataModule
 from hriml.files import atomic_write_text
 from hriml.models.pose3d import Pose3DNet
 from hriml.models.pose_forecaster import PoseForecaster
 from hriml.models.seq2seq import count_parameters
-from hriml.training.action_module import train_action
+from hriml.training.action_module import build_action_module, evaluate_action, load_best, write_classifier
 from hriml.training.checkpoint import init_from_checkpoint, load_forecast_module
 from hriml.training.evaluation import evaluate_forecaster, plot_results, write_results
 from hriml.training.fitted_baselines import fit_last_frames
@@ -181,42 +182,62 @@ class Pose3DTask(LightningTask):
         return Outcome(metrics, files, sorted((run_dir / "figures").glob("*.png")))
 
 
-# ------------------------------------------------------------------------------------------ the plain tasks
+# ------------------------------------------------------------------------------------------ the action classifier
 _ACTION_KEYS = {"n_per_class", "epochs", "batch_size", "lr", "hidden", "n_subjects", "test_subjects", "log_every"}
 
 
-class ActionTask(PlainTask):
-    """The action classifier: :func:`~hriml.training.action_module.train_action` with ``cfg.action`` into the run
-    folder (``action_classifier.pt``, ``confusion.{csv,md}``), then ``metrics.json`` (``accuracy`` in %)."""
+class ActionTask(LightningTask):
+    """The action classifier (``cfg.action``), trained by the shared Lightning trainer (``trainer/action.yaml``,
+    ``callbacks/action.yaml``: ``action.epochs`` epochs, ``checkpoints/last.ckpt`` at the end of each). There is
+    no validation split, so the best checkpoint is the last one; it is scored on the held-out subjects. The run
+    folder gets ``action_classifier.pt``, ``confusion.{csv,md}`` and ``metrics.json`` (``accuracy`` in %).
+    ``result``: the last evaluated run's :func:`~hriml.training.action_module.train_action` dict."""
 
     name = "action"
     objective = "accuracy"
-    param_prefixes = ("action.", "seed", "task.")
+    result: dict | None = None
 
-    def run(self, cfg: DictConfig, run_dir: Path) -> Outcome:
-        run_dir = Path(run_dir)
+    @staticmethod
+    def settings(cfg: DictConfig) -> dict:
+        """The checked ``action`` block of ``cfg``."""
         a = OmegaConf.to_container(cfg.action, resolve=True)
         unknown = sorted(set(a) - _ACTION_KEYS)
         if unknown:
             raise ValueError(f"action: unknown keys {unknown}; expected some of {sorted(_ACTION_KEYS)}")
-        a.setdefault("log_every", 10)
-        log.info("action classifier: %d samples per class, %d epochs, batch %d, Adagrad lr %g",
-                 a.get("n_per_class", 8000), a.get("epochs", 100), a.get("batch_size", 512), a.get("lr", 3e-3))
-        r = train_action(**{**a, "hidden": tuple(a.get("hidden", (256, 256, 128, 64)))}, seed=int(cfg.seed),
-                         out_dir=run_dir)
-        metrics = {"task": "action", "seed": int(cfg.seed), "accuracy": r["accuracy"],
+        return a
+
+    def setup(self, cfg: DictConfig, resume: str | None) -> Fitted:
+        a = self.settings(cfg)
+        log.info("action classifier: %d samples per class, %d epochs, batch %d, Adagrad lr %g", a["n_per_class"],
+                 a["epochs"], a["batch_size"], a["lr"])
+        dm = ActionDataModule(a["n_per_class"], a["n_subjects"], a["test_subjects"], a["batch_size"], int(cfg.seed))
+        dm.setup("fit")
+        module = build_action_module(a["hidden"], a["lr"], int(cfg.seed))
+        return Fitted(module, dm, sum(p.numel() for p in module.net.parameters()))
+
+    def evaluate(self, cfg: DictConfig, fitted: Fitted, run_dir: Path) -> Outcome:
+        a, dm, seed = self.settings(cfg), fitted.datamodule, int(cfg.seed)
+        losses = load_best(fitted.module, fitted.best)
+        r = {**evaluate_action(fitted.module.net, dm.test_pixels, dm.test_labels), "train_time_s": fitted.fit_seconds,
+             "data_time_s": dm.data_time_s, "n_train": dm.n_train, "n_test": dm.n_test,
+             "test_subjects": dm.test_subjects, "model": fitted.module.net, "losses": losses}
+        write_classifier(r, run_dir, a, seed)
+        self.result = r
+        metrics = {"task": "action", "seed": seed, "accuracy": r["accuracy"],
                    **{f"per_class/{k}": v for k, v in r["per_class"].items()}, "n_train": r["n_train"],
                    "n_test": r["n_test"], "train_time_s": r["train_time_s"], "data_time_s": r["data_time_s"],
-                   "epochs": len(r["losses"]), "final_train_loss": r["losses"][-1] if r["losses"] else float("nan"),
+                   "epochs": len(losses), "final_train_loss": losses[-1] if losses else float("nan"),
                    "test_subjects": r["test_subjects"], "checkpoint": str(run_dir / "action_classifier.pt")}
         atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
         log.info("action classifier: %.2f %% on the held-out subjects %s (%d samples); trained in %.1f s\n%s",
                  r["accuracy"], ", ".join(r["test_subjects"]), r["n_test"], r["train_time_s"],
                  (run_dir / "confusion.md").read_text().split("\n\n", 1)[-1])
-        files = [run_dir / f for f in ("confusion.csv", "confusion.md", "action_classifier.pt")]
-        return Outcome(metrics, files, curves={"train/loss": r["losses"]})
+        files = [run_dir / f for f in ("config.yaml", "metrics.json", "confusion.csv", "confusion.md",
+                                       "action_classifier.pt")]
+        return Outcome(metrics, files)
 
 
+# ------------------------------------------------------------------------------------------ the plain tasks
 class QtcHmmTask(PlainTask):
     """The pass-by HMMs: :func:`~hriml.training.qtc_hmm_task.run_passby_experiment` with ``cfg.qtc_hmm`` into the
     run folder; ``accuracy``: the side accuracy on the tracked robot-human pass-bys (%)."""

@@ -16,14 +16,17 @@ import contextlib
 import math
 import numbers
 import os
+import subprocess
 import time
 import warnings
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
 
+import hriml
+
 __all__ = ["resolve_tracking_uri", "ensure_experiment", "short_http_retries", "MlflowSweepSetup", "flatten",
-           "write_run", "log_run", "log_replay_run", "warn_not_logged"]
+           "write_run", "log_run", "log_replay_run", "warn_not_logged", "source_tags", "SETTINGS"]
 
 
 def resolve_tracking_uri(configured: str | None, root: str | Path) -> tuple[str, str | None]:
@@ -101,9 +104,28 @@ def flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
+#: numbers in a run's metrics that are settings, not results: logged as parameters (``test/seed``), never metrics
+SETTINGS = frozenset({"seed", "fps", "t_in", "t_out", "n_params", "hidden_size", "steps", "threads", "radius",
+                      "beam_width", "n_windows", "n_files", "epochs", "batch_size", "repetitions", "lead_s"})
+
+
 def _finite(metrics: dict) -> list[tuple[str, float]]:
-    return [(k, float(v)) for k, v in metrics.items()
-            if isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))]
+    return [(k, float(v)) for k, v in metrics.items() if k not in SETTINGS
+            and isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))]
+
+
+def source_tags() -> dict[str, str]:
+    """Tags that say which code made a run: the hriml version, and the git commit of the working folder (with
+    ``-dirty`` when it has uncommitted changes; ``unknown`` outside a git checkout)."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, timeout=10).stdout.strip()
+        commit = head.stdout.strip() + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        commit = "unknown"
+    return {"hriml.version": hriml.__version__, "hriml.git_commit": commit,
+            "mlflow.source.git.commit": commit.removesuffix("-dirty")}
 
 
 def write_run(client, rid: str, metrics: dict, *, metric_prefix: str = "test/", params: dict | None = None,
@@ -112,11 +134,15 @@ def write_run(client, rid: str, metrics: dict, *, metric_prefix: str = "test/", 
     """A finished run into MLflow run ``rid`` of ``client`` (an ``MlflowClient``): ``params`` (values cut at 500
     characters), ``curves`` (name -> value per step, the first 1000 finite ones), the finite numeric ``metrics``
     as ``<metric_prefix><key>`` (step 0), the ``files`` that exist at the run's root, ``figures`` under
-    ``figures/``, ``checkpoints`` under ``checkpoints/`` and the whole ``folder``'s contents."""
-    from mlflow.entities import Metric, Param  # mlflow is slow to import: only a logged run needs it
+    ``figures/``, ``checkpoints`` under ``checkpoints/`` and the whole ``folder``'s contents. Numbers of
+    ``metrics`` that are settings (:data:`SETTINGS`: seed, fps, window sizes ...) go to the parameters as
+    ``<metric_prefix><key>``; the run is tagged with :func:`source_tags`."""
+    from mlflow.entities import Metric, Param, RunTag  # mlflow is slow to import: only a logged run needs it
 
     now = int(time.time() * 1000)
-    items = [Param(k, str(v)[:500]) for k, v in (params or {}).items()]
+    settings = {f"{metric_prefix}{k}": v for k, v in metrics.items() if k in SETTINGS}
+    items = [Param(k, str(v)[:500]) for k, v in {**(params or {}), **settings}.items()]
+    client.log_batch(rid, tags=[RunTag(k, v) for k, v in source_tags().items()])
     for i in range(0, len(items), 100):  # MLflow takes 100 parameters a batch
         client.log_batch(rid, params=items[i:i + 100])
     for name, values in (curves or {}).items():
