@@ -125,6 +125,27 @@ def test_resume_from_last_checkpoint(smoke_run, env, tmp_path):
     assert json.loads((run / "metrics.json").read_text())["steps"] == 60
 
 
+def test_a_resumed_training_continues_its_mlflow_run(env, tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    run = tmp_path / "run"
+    _run("hriml.apps.train", SMOKE + [f"hydra.run.dir={run}", "seed=2", "trainer.max_steps=20",
+                                      "evaluate.figures=false"], env, tmp_path)
+    first = json.loads((run / "metrics.json").read_text())["mlflow_run_id"]
+    assert (run / "mlflow_run_id.txt").read_text() == first
+    _run("hriml.apps.train", SMOKE + [f"hydra.run.dir={run}", "seed=2", "trainer.max_steps=40", "ckpt_path=last",
+                                      "evaluate.figures=false"], env, tmp_path)
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["mlflow_run_id"] == first and m["steps"] == 40
+    client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
+    r = client.get_run(first)
+    assert r.data.params["trainer.max_steps"] == "20" and r.data.params["resume/trainer.max_steps"] == "40"
+    assert r.data.params["test/seed"] == "2" and "test/seed" not in r.data.metrics  # a setting, not a result
+    steps = sorted(x.step for x in client.get_metric_history(first, "val/mpjpe_mm_1000"))
+    assert len(steps) >= 2 and steps[0] < 20 <= steps[-1]  # one validation curve over both parts
+    assert r.data.tags["hriml.version"] and r.data.tags["hriml.git_commit"]
+
+
 def test_resume_without_checkpoint_is_a_clear_error(env, tmp_path):
     p = _run("hriml.apps.train", SMOKE + [f"hydra.run.dir={tmp_path / 'empty'}", "ckpt_path=last", "logger=none"],
              env, tmp_path, check=False)
@@ -150,6 +171,14 @@ def test_evaluate_on_synthetic_test_split(smoke_run, env, tmp_path):
     # same checkpoint, same test windows: the same numbers as the training job's own evaluation
     assert summary.loc[0, "mpjpe_mm_1000"] == pytest.approx(train_m["model/mpjpe_mm_1000"], rel=1e-4)
     assert (out / "figures/error_vs_horizon.png").is_file()
+    # its own MLflow run, linked to the run that trained the model
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
+    run = client.get_run(json.loads((out / "metrics.json").read_text())["mlflow_run_id"])
+    assert run.data.tags["hriml.model_run_id"] == train_m["mlflow_run_id"]
+    assert client.get_experiment(run.info.experiment_id).name == "hriml-evaluate"
+    assert run.data.metrics["test/model/mpjpe_mm_1000"] == pytest.approx(summary.loc[0, "mpjpe_mm_1000"])
 
 
 def test_evaluate_on_real_bvh(smoke_run, env, tmp_path):

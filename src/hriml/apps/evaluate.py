@@ -18,6 +18,7 @@ with ``animate=true`` also ``animations/window_<i>.gif`` (:mod:`hriml.training.a
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from pathlib import Path
@@ -28,16 +29,17 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from hriml.apps._cli import check_config_types, user_errors
+from hriml.apps._cli import check_config_types, fast_help, user_errors
 from hriml.files import atomic_write_text
 from hriml.runtime.predictor import load_predictor
 from hriml.training.animation import choose_windows, write_window_gifs
 from hriml.training.evaluation import evaluate_forecaster, plot_results, write_results
+from hriml.training.tracking import log_run
 
 log = logging.getLogger("hriml.evaluate")
 
 EVALUATE_TYPES = {"ckpt": str, "threads": (int, type(None)), "radius": float, "beam_width": (int, type(None)),
-                  "split": str, "animate": bool}
+                  "split": str, "animate": bool, "mlflow": bool}
 
 
 def evaluate(cfg: DictConfig) -> dict:
@@ -74,8 +76,47 @@ def evaluate(cfg: DictConfig) -> dict:
         plot_results(result, out / "figures", model.layout, dm.fps)
     if windows:
         _animate(model, beam, ds, result, windows, out / "animations", dm.fps)
+    if cfg.get("mlflow", True):
+        metrics = _log_evaluation(cfg, model, metrics, out, title)
     log.info("%s\n%s", title, (out / "summary.md").read_text().split("\n\n", 1)[-1])
     log.info("results in %s", out)
+    return metrics
+
+
+def model_run_id(ckpt: str) -> str | None:
+    """The MLflow run that made the model ``ckpt``: a registered model version's run, a ``runs:/`` URI's run, or
+    the ``mlflow_run_id`` in the ``metrics.json`` of a checkpoint's (or an export's) run folder."""
+    if ckpt.startswith("runs:/"):
+        return ckpt[len("runs:/"):].split("/", 1)[0]
+    if ckpt.startswith("models:/"):
+        import mlflow  # heavy: only a model URI needs the registry
+
+        ref = ckpt[len("models:/"):]
+        client = mlflow.MlflowClient()
+        name, _, rest = ref.partition("@") if "@" in ref else ref.partition("/")
+        version = client.get_model_version_by_alias(name, rest) if "@" in ref else client.get_model_version(name, rest)
+        return version.run_id
+    for folder in Path(ckpt).resolve().parents[:3]:  # <run>/checkpoints/best.ckpt or <run>/export/<model>.onnx
+        metrics = folder / "metrics.json"
+        if metrics.is_file():
+            return json.loads(metrics.read_text()).get("mlflow_run_id")
+    return None
+
+
+def _log_evaluation(cfg: DictConfig, model, metrics: dict, out: Path, title: str) -> dict:
+    """The evaluation as a run of experiment ``hriml-evaluate``: its data and model as parameters, the metrics,
+    the files, and the tag ``hriml.model_run_id`` linking the run that made the model (when there is one)."""
+    params = {"ckpt": str(cfg.ckpt), "model": model.name, "backend": model.backend, "split": cfg.split,
+              **{f"data.{k}": v for k, v in OmegaConf.to_container(cfg.data, resolve=True).items()}}
+    link = model_run_id(str(cfg.ckpt))
+    rid = log_run("hriml-evaluate", title, metrics, what="evaluation", params=params,
+                  tags={"hriml.model_run_id": link} if link else None,
+                  files=[out / p for p in ("config.yaml", "metrics.json", "summary.md", "summary.csv",
+                                           "per_joint.md", "per_file.md")],
+                  figures=sorted((out / "figures").glob("*.png")))
+    if rid:
+        metrics["mlflow_run_id"] = rid
+        atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, default=float))
     return metrics
 
 
@@ -102,6 +143,8 @@ def _animate(model, beam, ds, result: dict, windows: list[int], out: Path, fps: 
     log.info("animations: %s", ", ".join(str(p) for p in paths))
 
 
+@fast_help("hriml-evaluate", "evaluate", "a trained forecaster (ckpt=<.ckpt | .onnx | models:/name@alias>) and the "
+           "zero- / constant-velocity baselines on a data set (data=...)")
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
 @user_errors("hriml-evaluate")
 def main(cfg: DictConfig) -> None:

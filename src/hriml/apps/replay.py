@@ -39,7 +39,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from hriml.apps._cli import user_errors
+from hriml.apps._cli import fast_help, user_errors
 from hriml.files import atomic_write_text
 from hriml.runtime.lineup import build_predictors
 from hriml.sim import report
@@ -197,6 +197,8 @@ def _log_mlflow(cfg, scn, table, timing, out: Path) -> str | None:
     return log_replay_run(f"{scn.name}_{out.name}", params, metrics, out)
 
 
+@fast_help("hriml-replay", "replay", "the seed's robot tests in simulation (scenario=...): models and baselines "
+           "through a simulated sensor rig and the robot loop")
 @hydra.main(config_path="../conf", config_name="replay", version_base="1.3")
 @user_errors("hriml-replay")
 def main(cfg: DictConfig) -> None:

@@ -14,6 +14,7 @@ figures: true
 animate: false         # true: animations/window_<i>.gif, past / truth / forecast (and beams) in 3D
 animate_windows: null  # window indices to animate, e.g. [0,12]; null: the first window of each file (<= 4)
 title: null
+mlflow: true           # log this evaluation as its own run of experiment hriml-evaluate (tagged with the model's run)
 
 hydra:
   run:

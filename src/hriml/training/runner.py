@@ -29,7 +29,7 @@ from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
 from hriml.files import atomic_write_text
-from hriml.training.tracking import ensure_experiment, flatten, log_run, resolve_tracking_uri, write_run
+from hriml.training.tracking import ensure_experiment, flatten, log_run, resolve_tracking_uri, unlogged, write_run
 
 __all__ = ["Task", "LightningTask", "PlainTask", "Fitted", "Outcome", "run_task", "run_dir_of", "resume_path",
            "lightning_trainer", "config_params"]
@@ -115,17 +115,25 @@ def resume_path(cfg: DictConfig, run_dir: Path) -> str | None:
     return str(path)
 
 
-def lightning_trainer(cfg: DictConfig, run_dir: Path):
+RUN_ID_FILE = "mlflow_run_id.txt"  # in the run folder: the MLflow run a resumed training continues
+
+
+def lightning_trainer(cfg: DictConfig, run_dir: Path, resume: bool = False):
     """``(trainer, mlflow_logger or None, callbacks)`` of ``cfg.trainer`` / ``cfg.callbacks`` / ``cfg.logger``,
-    checkpoints into ``<run_dir>/checkpoints`` (shared by every Lightning task)."""
+    checkpoints into ``<run_dir>/checkpoints`` (shared by every Lightning task). The MLflow run's id is kept in
+    ``<run_dir>/mlflow_run_id.txt``; a ``resume`` continues that run (same curves, one run per training)."""
     loggers, mlf = [], None
     if cfg.logger.get("enabled"):
         uri, art = resolve_tracking_uri(cfg.logger.tracking_uri, Path.cwd())
         ensure_experiment(uri, cfg.logger.experiment_name, art)
+        saved = run_dir / RUN_ID_FILE
+        run_id = saved.read_text().strip() if resume and saved.is_file() else None
         mlf = MLFlowLogger(experiment_name=cfg.logger.experiment_name, tracking_uri=uri, run_name=cfg.logger.run_name,
-                           artifact_location=art, log_model=False)
+                           artifact_location=art, log_model=False, run_id=run_id)
+        atomic_write_text(saved, mlf.run_id)  # creates the run now, so a kill before the end still names it
         loggers.append(mlf)
-        log.info("MLflow: %s (experiment %s)", uri, cfg.logger.experiment_name)
+        log.info("MLflow: %s (experiment %s, run %s%s)", uri, cfg.logger.experiment_name, mlf.run_id,
+                 ", continued" if run_id else "")
     callbacks = [instantiate(c) for c in cfg.callbacks.values()]
     for c in callbacks:
         if hasattr(c, "dirpath"):  # ModelCheckpoint (best.ckpt) and LastCheckpoint (last.ckpt)
@@ -150,6 +158,11 @@ def _prepare(cfg: DictConfig, run_dir: Path) -> None:
         torch.set_num_threads(int(cfg.threads))
 
 
+def _new_params(mlf: MLFlowLogger, params: dict) -> dict:
+    """``params`` for the (possibly continued) run of ``mlf`` (:func:`hriml.training.tracking.unlogged`)."""
+    return unlogged(mlf.experiment.get_run(mlf.run_id).data.params, params)
+
+
 def _with_run_id(metrics: dict, rid: str | None, run_dir: Path) -> dict:
     """``mlflow_run_id`` added to ``metrics`` and ``<run_dir>/metrics.json`` rewritten (nothing without a run)."""
     if rid:
@@ -162,9 +175,9 @@ def _fit(task: LightningTask, cfg: DictConfig, run_dir: Path) -> dict:
     """Trainer, resume, parameters, fit, best checkpoint, the task's evaluation, the MLflow run."""
     resume = resume_path(cfg, run_dir)
     fitted = task.setup(cfg, resume)
-    trainer, mlf, callbacks = lightning_trainer(cfg, run_dir)
+    trainer, mlf, callbacks = lightning_trainer(cfg, run_dir, resume=resume is not None)
     if mlf is not None:
-        mlf.log_hyperparams({**config_params(cfg), "n_params": fitted.n_params})
+        mlf.log_hyperparams(_new_params(mlf, {**config_params(cfg), "n_params": fitted.n_params}))
     t_fit = time.perf_counter()
     trainer.fit(fitted.module, datamodule=fitted.datamodule, ckpt_path=resume, weights_only=True)
     fitted.fit_seconds, fitted.steps = time.perf_counter() - t_fit, int(trainer.global_step)

@@ -114,6 +114,19 @@ def _finite(metrics: dict) -> list[tuple[str, float]]:
             and isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))]
 
 
+def unlogged(held: dict[str, str], params: dict) -> dict:
+    """``params`` less those a run already holds (``held``); one whose value changed since (a resumed run's
+    ``ckpt_path``, ``trainer.max_steps``, ``test/steps``) becomes ``resume/<key>``: MLflow keeps a parameter's
+    first value and refuses another."""
+    out = {}
+    for k, v in params.items():
+        if k not in held:
+            out[k] = v
+        elif held[k] != str(v)[:500]:
+            out[f"resume/{k}"] = v
+    return out
+
+
 def source_tags() -> dict[str, str]:
     """Tags that say which code made a run: the hriml version, and the git commit of the working folder (with
     ``-dirty`` when it has uncommitted changes; ``unknown`` outside a git checkout)."""
@@ -130,7 +143,7 @@ def source_tags() -> dict[str, str]:
 
 def write_run(client, rid: str, metrics: dict, *, metric_prefix: str = "test/", params: dict | None = None,
               curves: dict[str, list[float]] | None = None, files=(), figures=(), checkpoints=(),
-              folder: Path | None = None) -> None:
+              folder: Path | None = None, tags: dict[str, str] | None = None) -> None:
     """A finished run into MLflow run ``rid`` of ``client`` (an ``MlflowClient``): ``params`` (values cut at 500
     characters), ``curves`` (name -> value per step, the first 1000 finite ones), the finite numeric ``metrics``
     as ``<metric_prefix><key>`` (step 0), the ``files`` that exist at the run's root, ``figures`` under
@@ -141,8 +154,9 @@ def write_run(client, rid: str, metrics: dict, *, metric_prefix: str = "test/", 
 
     now = int(time.time() * 1000)
     settings = {f"{metric_prefix}{k}": v for k, v in metrics.items() if k in SETTINGS}
-    items = [Param(k, str(v)[:500]) for k, v in {**(params or {}), **settings}.items()]
-    client.log_batch(rid, tags=[RunTag(k, v) for k, v in source_tags().items()])
+    held = client.get_run(rid).data.params
+    items = [Param(k, str(v)[:500]) for k, v in unlogged(held, {**(params or {}), **settings}).items()]
+    client.log_batch(rid, tags=[RunTag(k, str(v)) for k, v in {**source_tags(), **(tags or {})}.items()])
     for i in range(0, len(items), 100):  # MLflow takes 100 parameters a batch
         client.log_batch(rid, params=items[i:i + 100])
     for name, values in (curves or {}).items():
