@@ -196,7 +196,9 @@ def test_sigterm_saves_last_and_the_run_resumes(tmp_path):
     args = [*TINY, "trainer.max_steps=100000", "trainer.val_check_interval=100000", f"hydra.run.dir={run}"]
     last = run / "checkpoints" / "last.ckpt"
     proc = subprocess.Popen([sys.executable, "-m", "hriml.apps.train", *args,
-                             "callbacks.last_checkpoint.every_n_steps=50"], cwd=tmp_path, env=_env(tmp_path),
+                             "callbacks.last_checkpoint.every_n_steps=50",
+                             "callbacks.last_checkpoint.every_s=100000"],  # no time-based save on a slow machine
+                            cwd=tmp_path, env=_env(tmp_path),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 240
