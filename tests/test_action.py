@@ -231,8 +231,8 @@ def test_an_interrupted_action_run_resumes_to_the_weights_of_the_uninterrupted_o
     m_whole = runner.run_task(ActionTask(), _action_cfg(), whole)
     real = runner.lightning_trainer
 
-    def with_kill(c, run_dir):
-        trainer, mlf, callbacks = real(c, run_dir)
+    def with_kill(c, run_dir, **kw):
+        trainer, mlf, callbacks = real(c, run_dir, **kw)
         trainer.callbacks.append(KillAt())
         return trainer, mlf, callbacks
 

@@ -11,7 +11,7 @@ from hriml.apps.bench import SUBCOMMANDS, main
 
 WHAT = ["forecast", "cold-start", "replay", "mpc", "pose3d", "humanoid", "multihuman", "tracker", "people-tracking",
         "qtc",
-        "pose3d-reevaluate", "synthetic-stats"]
+        "pose3d-reevaluate", "synthetic-stats", "onnx-speed"]
 
 
 def test_bench_writes_side_by_side_tables(tmp_path, capsys):

@@ -50,8 +50,8 @@ class _KillAt(L.Callback):
 def _train(monkeypatch, cfg, *extra_callbacks):
     real = runner.lightning_trainer
 
-    def with_extra(c, run_dir):
-        trainer, mlf, callbacks = real(c, run_dir)
+    def with_extra(c, run_dir, **kw):
+        trainer, mlf, callbacks = real(c, run_dir, **kw)
         trainer.callbacks.extend(extra_callbacks)
         return trainer, mlf, callbacks
 

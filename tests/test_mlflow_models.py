@@ -76,7 +76,7 @@ def test_settings_are_parameters_and_runs_name_their_code(tmp_path, monkeypatch)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     monkeypatch.chdir(tmp_path)
     rid = log_run("settings", "r", {"seed": 3, "fps": 15.0, "t_in": 30, "model/mpjpe_mm_1000": 41.5})
-    run = mlflow.MlflowClient().get_run(rid)
+    run = mlflow.MlflowClient(tracking_uri=f"sqlite:///{tmp_path / 'mlflow.db'}").get_run(rid)
     assert run.data.metrics == {"test/model/mpjpe_mm_1000": 41.5}
     assert {k: run.data.params[k] for k in ("test/seed", "test/fps", "test/t_in")} == \
         {"test/seed": "3", "test/fps": "15.0", "test/t_in": "30"}

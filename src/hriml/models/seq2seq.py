@@ -31,6 +31,16 @@ TorchScript exporter (``torch.onnx.export(..., dynamo=False)``) unrolls it into 
 batch and time axes. Beam search runs outside the graph: export :meth:`~Seq2SeqForecaster.encode` and
 one :meth:`~Seq2SeqForecaster.decode_step` separately. The ``W h_i`` half of Eq. 7 is projected once
 per sequence (``keys``), so a decoder step only projects s_{t-1}.
+
+Run time: at batch 1 an exported forecaster is bound by ONNX Runtime's cost per operator, not by arithmetic,
+so the point forecast (``output="point"``) runs the same maths as :meth:`~Seq2SeqForecaster.decode_step`
+with fewer operators per step (``_point_rollout``; measured in ``experiments/runtime/onnx_speed.md``):
+the linear maps are regrouped by what they read, so that a step multiplies each of y_{t-1}, each layer's
+s_t and the head's hidden layer once (one matrix per source, all consumers side by side), the encoder
+states' share of the GRU input and of the head (the context C_t enters both linearly) is projected once per
+sequence, since sum_i alpha_{t,i} (W h_i) = W C_t, and the residual feedback y_t = y_{t-1} + g is carried
+in projected form. The states stay one (B, H) tensor per layer and the outputs are concatenated once. The
+parameters, and so every checkpoint, are those of the modules above; only round-off differs (~1e-7).
 """
 
 from __future__ import annotations
@@ -38,6 +48,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 # clamp range of the mixture log standard deviations (metres): sigma in [~0.9 mm, ~148 m]
@@ -196,19 +207,20 @@ class Seq2SeqForecaster(nn.Module):
 
         E = 2H with a bidirectional encoder, else H. keys is None without attention.
         """
-        self._check_past(past)
-        if self.input_velocity:  # frame-to-frame differences, 0 for the first frame
-            vel = torch.cat([torch.zeros_like(past[:, :1]), past[:, 1:] - past[:, :-1]], dim=1)
-            past = torch.cat([past, vel], dim=-1)
-        x = past if self.time2vec is None else torch.cat([past, self.time2vec(past)], dim=-1)
-        enc_states, h_n = self.encoder(x)  # h_n (L * dirs, B, H)
-        if self.bridge is not None:  # h_n is ordered (layer, direction)
-            h_n = h_n.view(self.num_layers, 2, h_n.shape[1], self.hidden_size)
-            s0 = torch.tanh(self.bridge(torch.cat([h_n[:, 0], h_n[:, 1]], dim=-1)))
-        else:
-            s0 = h_n
+        enc_states, s0 = self._encode(past)
         keys = self.attention.project_keys(enc_states) if self.attention is not None else None
         return enc_states, keys, s0
+
+    def _encode(self, past: Tensor) -> tuple[Tensor, Tensor]:
+        """past (B, T_in, F) -> enc_states (B, T_in, E) and the decoder's initial state s0 (L, B, H)."""
+        self._check_past(past)
+        if self.input_velocity:  # frame-to-frame differences, 0 for the first frame (x - x)
+            past = torch.cat([past, past - torch.cat([past[:, :1], past[:, :-1]], dim=1)], dim=-1)
+        x = past if self.time2vec is None else torch.cat([past, self.time2vec(past)], dim=-1)
+        enc_states, h_n = self.encoder(x)  # h_n (L * dirs, B, H), ordered (layer, direction)
+        if self.bridge is None:
+            return enc_states, h_n
+        return enc_states, torch.tanh(self.bridge(torch.cat([h_n[0::2], h_n[1::2]], dim=-1)))
 
     def decode_step(self, y_prev: Tensor, s_prev: Tensor, enc_states: Tensor, keys: Tensor | None):
         """One decoder step, Eq. 10. y_prev (B, F), s_prev (L, B, H) -> (out, s_t (L, B, H)).
@@ -265,7 +277,117 @@ class Seq2SeqForecaster(nn.Module):
 
     def forward(self, past: Tensor) -> Tensor:
         """Point forecast: past (B, T_in, F) -> future (B, t_out, F) (the mixture mean for ``gmm``)."""
+        if self.output == "point":
+            return self._point_rollout(past)
         return self._rollout(past, keep_dist=False)[0]
+
+    # ---- the point forecast with fewer operators per step (module docstring, "Run time") ----------------------
+    def _regrouped_weights(self) -> dict:
+        """The decoder's linear maps regrouped by the tensor they read (F.linear layout, out x in).
+
+        ``y``: y_{t-1} -> u = [layer-0 GRU input (3H) | head (H) | y_{t-1} itself (F)], biases included (the
+        hidden biases of the r and z gates too: they are only ever added to the input's);
+        ``enc``: encoder states -> the same slots (the context's share, no bias; attention only);
+        ``state[l]``: s_t of layer l -> [W_hn s_t + b_hn (H) | the next layer's input projection (3H), or on
+        top the attention's W_s s_t + b_s (H)], with the split sizes;
+        ``rz[l]``: s_{t-1} -> the r and z gates' share (2H), added to the input's inside one Gemm;
+        ``head``: s_t of the top layer -> the head's share (H), likewise; ``out``: the head's hidden layer ->
+        its output g (F) in u's slots (g projected as y is, then g itself).
+        """
+        H, Fd, L = self.hidden_size, self.n_features, self.num_layers
+        cell0, fc1, fc2 = self.decoder[0], self.head[0], self.head[-1]
+        eye = torch.eye(Fd, dtype=fc1.weight.dtype, device=fc1.weight.device)
+        y_proj = torch.cat([cell0.weight_ih[:, :Fd], fc1.weight[:, :Fd]], 0)  # (4H, F)
+        y_bias = torch.cat([self._input_bias(0), fc1.bias, fc1.bias.new_zeros(Fd)])
+        w = {"y": (torch.cat([y_proj, eye], 0), y_bias)}
+        if self.attention is not None:
+            w["enc"] = torch.cat([cell0.weight_ih[:, Fd:], fc1.weight[:, Fd + H:],
+                                  fc1.weight.new_zeros(Fd, cell0.weight_ih.shape[1] - Fd)], 0)
+        w["state"] = [self._state_weights(layer) for layer in range(L)]
+        w["rz"] = [cell.weight_hh[:2 * H] for cell in self.decoder]
+        w["head"] = fc1.weight[:, Fd:Fd + H]
+        out_w = torch.cat([y_proj @ fc2.weight, fc2.weight], 0)  # (4H + F, H)
+        out_b = torch.cat([y_proj @ fc2.bias, fc2.bias])
+        w["out"] = (out_w, out_b if self.residual else out_b + y_bias)
+        return w
+
+    def _input_bias(self, layer: int) -> Tensor:
+        """b_ih of ``layer`` with b_hr and b_hz added to its r and z gates (3H)."""
+        cell = self.decoder[layer]
+        return cell.bias_ih + torch.cat([cell.bias_hh[:2 * self.hidden_size], cell.bias_hh.new_zeros(self.hidden_size)])
+
+    def _state_weights(self, layer: int) -> tuple[Tensor, Tensor, list[int]]:
+        """``(weight, bias, split sizes)`` of ``_regrouped_weights``' ``state[layer]``."""
+        H = self.hidden_size
+        cell = self.decoder[layer]
+        parts, biases = [cell.weight_hh[2 * H:]], [cell.bias_hh[2 * H:]]
+        if layer < self.num_layers - 1:
+            parts, biases = parts + [self.decoder[layer + 1].weight_ih], biases + [self._input_bias(layer + 1)]
+            return torch.cat(parts, 0), torch.cat(biases), [H, 2 * H, H]
+        if self.attention is None:
+            return parts[0], biases[0], [H]
+        return torch.cat(parts + [self.attention.W_s.weight], 0), torch.cat(biases + [self.attention.W_s.bias]), [H, H]
+
+    def _gru_update(self, w: dict, layer: int, gi_rz: Tensor, gi_n: Tensor, gh_n: Tensor, s: Tensor) -> Tensor:
+        """nn.GRUCell's update of ``layer`` from its input projection (gi, biases included) and the candidate's
+        hidden share gh_n = W_hn s + b_hn: r, z = sigmoid(gi_rz + W_h{r,z} s), n = tanh(gi_n + r gh_n),
+        s' = (1 - z) n + z s, written n + z (s - n)."""
+        r, z = torch.sigmoid(torch.addmm(gi_rz, s, w["rz"][layer].t())).split([self.hidden_size] * 2, dim=-1)
+        n = torch.tanh(gi_n + r * gh_n)
+        return n + z * (s - n)
+
+    def _point_rollout(self, past: Tensor) -> Tensor:
+        """``forward`` for ``output="point"``: the maths of ``decode_step`` looped ``t_out`` times, regrouped
+        (``_regrouped_weights``) so that an exported step has few operators; past (B, T_in, F) -> (B, t_out, F)."""
+        w = self._regrouped_weights()
+        ctx, u, s, q = self._point_start(w, past)
+        us = []
+        for _ in range(self.t_out):  # fixed length: unrolled by the ONNX exporter
+            u, s, q = self._point_step(w, ctx, u, s, q)
+            us.append(u)
+        return self._point_outputs(us, past.shape[0])
+
+    def _point_start(self, w: dict, past: Tensor):
+        """The loop's inputs: ``ctx`` (``_attention_start``, or None), u (B, 4H + F) of y_0 (the last observed
+        pose), and per layer s_0 (B, H) and its projection q_0 (``state`` of ``_regrouped_weights``)."""
+        enc_states, s0 = self._encode(past)
+        s = [s0[layer] for layer in range(self.num_layers)]
+        q = [F.linear(s[layer], *w["state"][layer][:2]) for layer in range(self.num_layers)]
+        ctx = self._attention_start(w, enc_states) if self.attention is not None else None
+        return ctx, F.linear(past[:, -1], *w["y"]), s, q
+
+    def _point_step(self, w: dict, ctx, u: Tensor, s: list[Tensor], q: list[Tensor]):
+        """One decoder step, Eq. 10, on the regrouped weights: (u, s, q) of step t-1 -> those of step t."""
+        H, Fd, L = self.hidden_size, self.n_features, self.num_layers
+        parts = [q[layer].split(w["state"][layer][2], dim=-1) for layer in range(L)]
+        a = u if ctx is None else u + self._attention_context(ctx, parts[-1][1])  # Eqs. 7-9 on s_{t-1}
+        gi_rz, gi_n, head_in, _ = a.split([2 * H, H, H, Fd], dim=-1)
+        s, q = list(s), list(q)
+        for layer in range(L):  # s_t = f(y_{t-1}, s_{t-1}, C_t)
+            s[layer] = self._gru_update(w, layer, gi_rz, gi_n, parts[layer][0], s[layer])
+            q[layer] = F.linear(s[layer], *w["state"][layer][:2])
+            if layer < L - 1:
+                gi_rz, gi_n = q[layer].split(w["state"][layer][2], dim=-1)[1:]
+        hidden = self.head[2](torch.tanh(torch.addmm(head_in, s[-1], w["head"].t())))  # dropout included
+        g = F.linear(hidden, *w["out"])  # y_t = g(y_{t-1}, s_t, C_t) [+ y_{t-1}], with its projections
+        return (u + g if self.residual else g), s, q
+
+    def _point_outputs(self, us: list[Tensor], batch: int) -> Tensor:
+        """The forecast (B, t_out, F): the y slot of every step's u, concatenated once."""
+        width = 4 * self.hidden_size + self.n_features
+        return torch.cat(us, dim=1).view(batch, len(us), width)[..., 4 * self.hidden_size:]
+
+    def _attention_start(self, w: dict, enc_states: Tensor) -> tuple[Tensor, Tensor]:
+        """Once per sequence: the keys W_h h_i transposed (B, H, T) and the encoder states projected into u's
+        slots (B, T, 4H + F): sum_i alpha_{t,i} (W h_i) is the context's share W C_t, Eq. 9."""
+        return self.attention.project_keys(enc_states).transpose(1, 2), F.linear(enc_states, w["enc"])
+
+    def _attention_context(self, ctx: tuple[Tensor, Tensor], att: Tensor) -> Tensor:
+        """W C_t in u's slots (B, 4H + F) from ``att`` = W_s s_{t-1} + b_s (B, H): the scores e_{t,i} of Eq. 7 as
+        one row (B, 1, T), so that the softmax of Eq. 8 runs on the last axis."""
+        keys_t, enc_proj = ctx
+        alpha = torch.softmax(self.attention.v.weight @ torch.tanh(keys_t + att.unsqueeze(-1)), dim=-1)
+        return (alpha @ enc_proj).squeeze(1)
 
     def forward_with_dist(self, past: Tensor) -> tuple[Tensor, dict[str, Tensor]]:
         """``gmm`` only: point forecast (B, t_out, F) and the per-step mixtures for :func:`gmm_nll`.

@@ -210,14 +210,20 @@ def _session(model_bytes: bytes, optimized_path: Path | None = None):
     return ort.InferenceSession(model_bytes, sess_options=so, providers=["CPUExecutionProvider"])
 
 
-def _ort_nodes(model_bytes: bytes) -> int:
-    """Node count of the graph ORT runs (after its optimisations), the per-operator overhead that matters."""
+def ort_optimized(model_bytes: bytes):
+    """The ``onnx.ModelProto`` ONNX Runtime runs after its graph optimisations (one thread, CPU), whose node count
+    bounds a small model at batch 1."""
     import onnx  # heavy optional dependency: the runtime reads ONNX files without it
 
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "optimized.onnx"
         _session(model_bytes, p)
-        return len(onnx.load(str(p)).graph.node)
+        return onnx.load(str(p))
+
+
+def _ort_nodes(model_bytes: bytes) -> int:
+    """Node count of the graph ORT runs (after its optimisations), the per-operator overhead that matters."""
+    return len(ort_optimized(model_bytes).graph.node)
 
 
 # hooks the tests patch to corrupt ORT's output
@@ -422,13 +428,30 @@ def _out_path(out, ckpt: Path, name: str) -> Path:
 def _graphs(src: _Source, opset: int) -> dict[str, bytes]:
     """The exported graphs by role: the forecaster, and for a mixture model the beam encoder and decoder step."""
     fc = src.fc
-    example = torch.from_numpy(parity_poses(fc.layout, src.fps, EXAMPLE_BATCH, fc.t_in, seed=99))
-    graphs: dict[str, bytes] = {
-        "forecaster": _export_bytes(fc, (example,), ["past"], ["future"],
-                                    {"past": {0: "batch", 1: "time"}, "future": {0: "batch"}}, opset)}
+    example = _example(fc, src.fps)
+    graphs: dict[str, bytes] = {"forecaster": forecaster_graph(fc, src.fps, opset)}
     if src.gmm:
         graphs.update(_beam_graphs(fc, example, opset))
     return graphs
+
+
+def _example(fc, fps: float) -> torch.Tensor:
+    """The export example: ``EXAMPLE_BATCH`` windows of ``t_in`` frames (parity runs at other sizes)."""
+    return torch.from_numpy(parity_poses(fc.layout, fps, EXAMPLE_BATCH, fc.t_in, seed=99))
+
+
+def forecaster_graph(fc: nn.Module, fps: float, opset: int = 17) -> bytes:
+    """The forecaster graph of :func:`export_onnx` (``past (batch, time, J, 3) -> future (batch, t_out, J, 3)``)
+    of a :class:`~hriml.models.pose_forecaster.PoseForecaster`, as bytes, without parity, checks or metadata;
+    ``hriml-bench onnx-speed`` exports its variants of the network with it."""
+    return _export_bytes(fc, (_example(fc, fps),), ["past"], ["future"],
+                         {"past": {0: "batch", 1: "time"}, "future": {0: "batch"}}, opset)
+
+
+def export_graph(module: nn.Module, args: tuple, input_names, output_names, dynamic_axes, opset: int = 17) -> bytes:
+    """Any module traced to ONNX bytes the way every hriml graph is (TorchScript exporter, eval mode, the tracer's
+    chatter silenced, constants folded)."""
+    return _export_bytes(module, args, input_names, output_names, dynamic_axes, opset)
 
 
 def _beam_graphs(fc, example, opset: int) -> dict[str, bytes]:
@@ -607,21 +630,33 @@ def _log_to_mlflow(ckpt: Path, report: ExportReport) -> str | None:
 def _log_model(report: ExportReport, register: str | None, alias: str | None) -> dict | None:
     """The forecaster as an MLflow model of the checkpoint's run (or of a new ``hriml-export`` run when
     registering a checkpoint that has none); ``None`` without a run to log into."""
-    rid = report.mlflow_run_id or _run_id_of(report.checkpoint)
+    rid = report.mlflow_run_id  # the checkpoint's run, if the export's files could be logged to it
     if rid is None and not register:
         return None
-    import mlflow  # heavy optional dependency: only when an export is logged
+    try:
+        return _log_model_to(rid, report, register, alias)
+    except Exception as e:  # an unreachable or locked store: the export itself stands  # noqa: BLE001
+        msg = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
+        if register:  # asked for by name: the user must know it did not happen
+            raise ValueError(f"export written to {report.path}, but not registered as {register!r}: "
+                             f"{type(e).__name__}: {msg}") from None
+        warnings.warn(f"export written, but its MLflow model not logged: {type(e).__name__}: {msg}",
+                      RuntimeWarning, stacklevel=3)
+        return None
+
+
+def _log_model_to(rid: str | None, report: ExportReport, register: str | None, alias: str | None) -> dict:
+    """:func:`_log_model`'s work: a new ``hriml-export`` run when there is none, then the model."""
+    from mlflow.tracking import MlflowClient  # heavy optional dependency: only when an export is logged
 
     from hriml.runtime.mlflow_models import log_onnx_model  # pulls mlflow (see above)
-    from hriml.training.tracking import resolve_tracking_uri  # brings hydra: logging only
+    from hriml.training.tracking import ensure_experiment, resolve_tracking_uri, source_tags  # hydra: logging only
 
-    uri = os.environ.get("MLFLOW_TRACKING_URI") or resolve_tracking_uri(None, Path.cwd())[0]
+    uri, art = resolve_tracking_uri(None, Path.cwd())
     if rid is None:
-        mlflow.set_tracking_uri(uri)
-        mlflow.set_experiment("hriml-export")
-        with mlflow.start_run(run_name=f"export {report.model}") as run:
-            rid = run.info.run_id
-            mlflow.set_tag("hriml.checkpoint", str(report.checkpoint))
+        exp = ensure_experiment(uri, "hriml-export", art)
+        tags = {**source_tags(), "hriml.checkpoint": str(report.checkpoint)}
+        rid = MlflowClient(tracking_uri=uri).create_run(exp, run_name=f"export {report.model}", tags=tags).info.run_id
     meta = _onnx_meta(report.path)
     example = parity_poses(meta["layout"], float(meta["fps"]), 2, int(meta["t_in"]), seed=0)
     info = log_onnx_model(rid, report.path, example, uri, register, alias)

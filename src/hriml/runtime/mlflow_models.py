@@ -14,6 +14,7 @@ local ``.onnx`` without it).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -41,29 +42,41 @@ def _tracking_uri(tracking_uri: str | None) -> str:
     return f"sqlite:///{(Path.cwd() / 'mlruns' / 'mlflow.db').resolve()}"
 
 
+@contextlib.contextmanager
+def _tracking(uri: str):
+    """MLflow's global tracking URI set to ``uri`` for the block, then restored (a library leaves the user's as
+    it found it)."""
+    import mlflow  # heavy optional dependency: only when a model is logged or fetched
+
+    before = mlflow.get_tracking_uri() if mlflow.is_tracking_uri_set() else None
+    mlflow.set_tracking_uri(uri)
+    try:
+        yield mlflow
+    finally:
+        mlflow.set_tracking_uri(before) if before else mlflow.set_tracking_uri("")
+
+
 def log_onnx_model(run_id: str, path: Path, example: np.ndarray, tracking_uri: str | None = None,
                    registered_name: str | None = None, alias: str | None = "candidate") -> dict:
     """Log the forecaster file ``path`` as the MLflow model ``forecaster`` of run ``run_id``; returns
     ``{"model_uri", "run_id", "registered_name", "version", "alias"}`` (the last three ``None`` without a name)."""
-    import mlflow  # heavy optional dependency: only when an export is logged
     import onnx  # heavy optional dependency: the model is logged as a loaded ModelProto
-    from mlflow.models import infer_signature  # as above
+    from mlflow.models import infer_signature  # heavy optional dependency: only when an export is logged
 
     session = open_session(path, threads=1)
     prediction = session.run(None, {"past": example.astype(np.float32)})[0]
     signature = infer_signature(example.astype(np.float32), prediction)
-    mlflow.set_tracking_uri(_tracking_uri(tracking_uri))
-    with mlflow.start_run(run_id=run_id):
+    with _tracking(_tracking_uri(tracking_uri)) as mlflow, mlflow.start_run(run_id=run_id):
         info = mlflow.onnx.log_model(onnx.load(str(path)), name="forecaster", signature=signature,
                                      input_example=example.astype(np.float32), registered_model_name=registered_name,
                                      save_as_external_data=False, onnx_execution_providers=["CPUExecutionProvider"])
-    out = {"model_uri": info.model_uri, "run_id": run_id, "registered_name": registered_name, "version": None,
-           "alias": None}
-    if registered_name:
-        version = str(info.registered_model_version)
-        if alias:
-            mlflow.MlflowClient().set_registered_model_alias(registered_name, alias, version)
-        out.update(version=version, alias=alias)
+        out = {"model_uri": info.model_uri, "run_id": run_id, "registered_name": registered_name, "version": None,
+               "alias": None}
+        if registered_name:
+            version = str(info.registered_model_version)
+            if alias:
+                mlflow.MlflowClient().set_registered_model_alias(registered_name, alias, version)
+            out.update(version=version, alias=alias)
     return out
 
 
@@ -84,13 +97,11 @@ def _check_registered(uri: str, client) -> None:
 
 def download_model(uri: str, dst: Path | None = None, tracking_uri: str | None = None) -> Path:
     """The ``.onnx`` file of the MLflow model ``uri``, downloaded to ``dst`` (default: a fresh temporary folder)."""
-    import mlflow  # heavy optional dependency: only a model URI needs MLflow
-
-    mlflow.set_tracking_uri(_tracking_uri(tracking_uri))
-    if uri.startswith("models:/"):
-        _check_registered(uri, mlflow.MlflowClient())
-    folder = Path(dst) if dst is not None else Path(tempfile.mkdtemp(prefix="hriml_model_"))
-    local = Path(mlflow.artifacts.download_artifacts(artifact_uri=uri, dst_path=str(folder)))
+    with _tracking(_tracking_uri(tracking_uri)) as mlflow:
+        if uri.startswith("models:/"):
+            _check_registered(uri, mlflow.MlflowClient())
+        folder = Path(dst) if dst is not None else Path(tempfile.mkdtemp(prefix="hriml_model_"))
+        local = Path(mlflow.artifacts.download_artifacts(artifact_uri=uri, dst_path=str(folder)))
     files = sorted(local.rglob("*.onnx")) if local.is_dir() else [local]
     if len(files) != 1 or files[0].suffix != ".onnx":
         raise ValueError(f"{uri}: expected one .onnx file in the model, found {[f.name for f in files]}")
