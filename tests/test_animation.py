@@ -165,6 +165,7 @@ SYNTHETIC = ["data.synthetic.n_subjects=5", "data.synthetic.sequences_per_subjec
              "data.synthetic.val_subjects=[S04]", "data.synthetic.test_subjects=[S05]", "figures=false"]
 
 
+@pytest.mark.slow  # two hriml-evaluate runs (~35 s); the GIF writer itself is tested above
 def test_evaluate_animate_writes_a_gif_per_window_with_beams(tmp_path, env):
     ckpt = tiny_checkpoint(tmp_path / "models", "seq2seq_beam", layout="UPPER8", t_in=6, t_out=4)
     out = tmp_path / "ev"

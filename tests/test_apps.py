@@ -115,6 +115,7 @@ def test_train_logs_to_mlflow(smoke_run, env):
     assert {"config.yaml", "metrics.json", "figures", "checkpoints"} <= names
 
 
+@pytest.mark.slow  # a second training run (~45 s); resuming is tested bit for bit in test_hostile_training
 def test_resume_from_last_checkpoint(smoke_run, env, tmp_path):
     run = tmp_path / "resumed"
     import shutil
@@ -125,6 +126,7 @@ def test_resume_from_last_checkpoint(smoke_run, env, tmp_path):
     assert json.loads((run / "metrics.json").read_text())["steps"] == 60
 
 
+@pytest.mark.slow  # two training runs (~40 s)
 def test_a_resumed_training_continues_its_mlflow_run(env, tmp_path):
     from mlflow.tracking import MlflowClient
 

@@ -107,6 +107,7 @@ print(json.dumps({"pyplot": light, "backend": matplotlib.get_backend(), "pyplot_
 '''
 
 
+@pytest.mark.slow  # draws every figure in a subprocess (~20 s); the static scan below runs by default
 def test_drawing_every_figure_leaves_the_users_backend_and_never_imports_pyplot(tmp_path):
     env = dict(os.environ, MPLBACKEND="template", OMP_NUM_THREADS="1")
     p = subprocess.run([sys.executable, "-c", DRAW_EVERYTHING, str(tmp_path)], env=env, capture_output=True,
