@@ -208,7 +208,7 @@ def loop_graph(fc: nn.Module, fps: float, opset: int = 17) -> bytes:
     the body frame and ``_point_start``, a Loop over one traced ``_point_step`` (keys and projected encoder states
     read from the outer scope), the y slots of the scanned u out of the body frame."""
     import onnx  # heavy optional dependency: graph surgery only
-    from onnx import TensorProto, compose, helper
+    from onnx import TensorProto, compose, helper  # graph surgery of the Loop variant only
 
     start_b, step_b, end_b, carried = _loop_pieces(fc, fps, opset)
     start, step = onnx.load_from_string(start_b), compose.add_prefix(onnx.load_from_string(step_b), "step/")

@@ -49,11 +49,16 @@ def _tracking(uri: str):
     import mlflow  # heavy optional dependency: only when a model is logged or fetched
 
     before = mlflow.get_tracking_uri() if mlflow.is_tracking_uri_set() else None
+    before_env = os.environ.get("MLFLOW_TRACKING_URI")  # set_tracking_uri writes the variable too
     mlflow.set_tracking_uri(uri)
     try:
         yield mlflow
     finally:
-        mlflow.set_tracking_uri(before) if before else mlflow.set_tracking_uri("")
+        mlflow.set_tracking_uri(before or "")
+        if before_env is None:
+            os.environ.pop("MLFLOW_TRACKING_URI", None)
+        else:
+            os.environ["MLFLOW_TRACKING_URI"] = before_env
 
 
 def log_onnx_model(run_id: str, path: Path, example: np.ndarray, tracking_uri: str | None = None,
