@@ -238,3 +238,42 @@ def test_hriml_export_refuses_a_bad_checkpoint(tmp_path, env):
     assert p.stderr.strip().splitlines()[-1].startswith("hriml-export: error: ckpt=")
     assert "not a readable PyTorch checkpoint" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "export").exists()
+
+
+# --- issue 16: fewer operators per decoder step, one graph per idea (hriml-bench onnx-speed) ----------------
+
+def test_the_chosen_forecaster_runs_fewer_operators_and_the_same_forecast(tmp_path_factory):
+    from hriml.bench.onnx_speed import _variant, loop_graph
+    from hriml.runtime.export import forecaster_graph, ort_optimized
+    from hriml.training.checkpoint import load_forecast_module
+
+    ckpt = tiny_checkpoint(_root(tmp_path_factory), "seq2seq_t2v64")
+    fc = load_forecast_module(ckpt).forecaster.eval()
+    graphs = {"before": forecaster_graph(_variant(fc, "before"), FPS), "now": forecaster_graph(fc, FPS),
+              "loop": loop_graph(fc, FPS)}
+    nodes = {k: len(ort_optimized(b).graph.node) for k, b in graphs.items()}
+    assert nodes["now"] <= 0.75 * nodes["before"] and nodes["loop"] < nodes["now"]
+    with torch.no_grad():
+        for batch, length in [(1, T_IN), (3, T_IN + 7)]:
+            x = export_mod.parity_poses("INHARD17", FPS, batch, length, seed=length)
+            ref = _variant(fc, "before")(torch.from_numpy(x)).numpy()  # the committed forward in PyTorch
+            np.testing.assert_allclose(fc(torch.from_numpy(x)).numpy(), ref, atol=1e-5)
+            for name, b in graphs.items():
+                got = ort.InferenceSession(b, providers=["CPUExecutionProvider"]).run(None, {"past": x})[0]
+                np.testing.assert_allclose(got, ref, atol=1e-5, err_msg=name)
+
+
+def test_hriml_bench_onnx_speed_writes_its_table(tmp_path_factory, tmp_path, capsys):
+    from hriml.apps.bench import main
+
+    ckpt = tiny_checkpoint(_root(tmp_path_factory), "seq2seq_t2v64")
+    assert main(["onnx-speed", "--checkpoint", str(ckpt), "--calls", "5", "--warmup", "1", "--out",
+                 str(tmp_path)]) == 0
+    df = pd.read_csv(tmp_path / "onnx_speed.csv")
+    assert list(df["idea"]) == ["before", "unstacked", "fused", "row", "encoder", "loop", "predict"]
+    assert (df["ratio"] > 0).all() and (df["p50_ms"] <= df["p90_ms"]).all() and set(df["steps"]) == {T_OUT}
+    assert (df["max_abs_vs_committed_m"].dropna() < 1e-5).all()
+    assert df.set_index("idea").loc["row", "onnx_nodes_ort"] < df.set_index("idea").loc["before", "onnx_nodes_ort"]
+    assert "Regenerate: `" in (tmp_path / "onnx_speed.md").read_text()
+    assert main(["onnx-speed", "--checkpoint", str(tmp_path / "nope.ckpt")]) == 2
+    assert "is not a file" in capsys.readouterr().err

@@ -437,3 +437,71 @@ def test_input_velocity_widens_the_encoder_input():
     plain = Seq2SeqForecaster(9, 4, hidden_size=16, time2vec=8)
     vel = Seq2SeqForecaster(9, 4, hidden_size=16, time2vec=8, input_velocity=True)
     assert plain.encoder.input_size == 9 + 9 and vel.encoder.input_size == 18 + 9
+
+
+# --------------------------------------------------------------------------------------------------
+# issue 16: the exported point forecast runs decode_step's maths with fewer operators per step
+POINT_CONFIGS = {name: kw for name, kw in TABLE1.items() if kw.get("output", "point") == "point"} | {
+    "two_layers_attention": dict(num_layers=2, time2vec=8),
+    "attention_not_residual": dict(residual=False, time2vec=8),
+    "attention_not_bidirectional": dict(bidirectional=False, input_velocity=True),
+    "velocity_no_attention": dict(attention=False, input_velocity=True),
+}
+
+
+def _decode_step_loop(model: Seq2SeqForecaster, past: Tensor) -> Tensor:
+    """The point forecast as committed before issue 16: decode_step looped over t_out."""
+    enc_states, keys, s = model.encode(past)
+    y, ys = past[:, -1], []
+    for _ in range(model.t_out):
+        y, s = model.decode_step(y, s, enc_states, keys)
+        ys.append(y)
+    return torch.stack(ys, dim=1)
+
+
+def _random_model(kw: dict, seed: int = 0, dropout: float = 0.1) -> Seq2SeqForecaster:
+    torch.manual_seed(seed)
+    model = Seq2SeqForecaster(12, 5, hidden_size=16, dropout=dropout, **kw)
+    for p in model.parameters():  # every parameter away from its init (the residual head starts at zero)
+        torch.nn.init.normal_(p, std=0.3)
+    return model
+
+
+@pytest.mark.parametrize("name", POINT_CONFIGS)
+def test_exported_point_rollout_equals_the_decode_step_loop(name):
+    model = _random_model(POINT_CONFIGS[name]).eval()
+    for batch, t_in in [(3, 7), (1, 1), (2, 20)]:
+        past = torch.randn(batch, t_in, 12)
+        with torch.no_grad():
+            assert torch.equal(model(past), _decode_step_loop(model, past))  # PyTorch's forward: the loop itself
+            assert (model._point_rollout(past) - _decode_step_loop(model, past)).abs().max() < 1e-5, (batch, t_in)
+    assert model._point_rollout(torch.zeros(0, 7, 12)).shape == (0, 5, 12)
+
+
+@pytest.mark.parametrize("name", ["t2v64_am_rc_bi", "two_layers_attention", "attention_not_residual"])
+def test_exported_point_rollout_has_the_gradients_of_the_decode_step_loop(name):
+    model = _random_model(POINT_CONFIGS[name], dropout=0.0).train()
+    past, target = torch.randn(4, 9, 12), torch.randn(4, 5, 12)
+    grads = []
+    for forward in (model._point_rollout, lambda x: _decode_step_loop(model, x)):
+        model.zero_grad()
+        ((forward(past) - target) ** 2).mean().backward()
+        grads.append({n: p.grad.clone() for n, p in model.named_parameters()})
+    for n in grads[0]:
+        torch.testing.assert_close(grads[0][n], grads[1][n], rtol=1e-4, atol=1e-5, msg=n)
+
+
+def test_state_dict_of_the_chosen_config_is_unchanged():
+    # keys and shapes as committed before issue 16 (F = 51, H = 40, Time2Vec 64, input velocity): every
+    # trained checkpoint loads
+    expected = {
+        "time2vec.omega": (65, 102), "time2vec.phi": (65,), "encoder.weight_ih_l0": (120, 167),
+        "encoder.weight_hh_l0": (120, 40), "encoder.bias_ih_l0": (120,), "encoder.bias_hh_l0": (120,),
+        "encoder.weight_ih_l0_reverse": (120, 167), "encoder.weight_hh_l0_reverse": (120, 40),
+        "encoder.bias_ih_l0_reverse": (120,), "encoder.bias_hh_l0_reverse": (120,), "bridge.weight": (40, 80),
+        "bridge.bias": (40,), "attention.W_h.weight": (40, 80), "attention.W_s.weight": (40, 40),
+        "attention.W_s.bias": (40,), "attention.v.weight": (1, 40), "decoder.0.weight_ih": (120, 131),
+        "decoder.0.weight_hh": (120, 40), "decoder.0.bias_ih": (120,), "decoder.0.bias_hh": (120,),
+        "head.0.weight": (40, 171), "head.0.bias": (40,), "head.3.weight": (51, 40), "head.3.bias": (51,)}
+    model = Seq2SeqForecaster(51, 15, hidden_size=40, time2vec=64, input_velocity=True)
+    assert {k: tuple(v.shape) for k, v in model.state_dict().items()} == expected

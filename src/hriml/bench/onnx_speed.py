@@ -2,17 +2,20 @@
 
 The chosen forecaster (``seq2seq_t2v64``, the seed's Table 1 row) at the 1 s horizon (15 decoder steps, unrolled in
 the exported graph) is bound at batch 1 by ONNX Runtime's cost per operator. This benchmark builds one forecaster
-graph per idea, each adding one idea to the one before it:
+graph per idea: the first four rows each add an idea to the row before, the last two try one on the network now:
 
 ``before``     the committed network: :meth:`~hriml.models.seq2seq.Seq2SeqForecaster.decode_step` looped, the
                states stacked and gathered every step, the outputs stacked (the network before issue 16);
 ``unstacked``  + fewer reshapes / concats per step: one (B, H) state per layer, outputs concatenated once;
 ``fused``      + fused projections: y_{t-1}, each s_t and the head's hidden layer multiplied once per step (one
                matrix per source, every consumer side by side), the encoder states' share of the GRU input and of
-               the head projected once per sequence, outside the loop (the attention scores still a column);
-``row``        + the attention scores as one row (B, 1, T), softmax on the last axis (the network's decoder now);
-``encoder``    + the encoder with fewer operators (velocity, bridge): the network's ``forward`` now;
-``loop``       the same step in an ONNX ``Loop`` instead of unrolled 15 times.
+               the head projected once per sequence, outside the loop, the hidden shares of the r / z gates and of
+               the head added inside their Gemm (which ORT fuses with the sigmoid / tanh); the attention scores
+               still a column (B, T, 1) as committed;
+``row``        + the attention scores as one row (B, 1, T), softmax on the last axis: the network's ``forward`` now;
+``encoder``    tried on the network now: the encoder with fewer operators (velocity as a shifted copy, the bridge's
+               directions side by side by a transpose); not kept, it saves 9 nodes and no time;
+``loop``       tried on the network now: its decoder step in an ONNX ``Loop`` instead of unrolled 15 times.
 
 The idea "Time2Vec of all output steps outside the loop" has no graph: the decoder runs no Time2Vec; the encoder's
 (Eq. 11 on the input poses) runs once for all input frames, one ``Sin`` node in the whole graph.
@@ -57,38 +60,38 @@ from hriml.training.metrics import horizon_frame
 IDEAS = {
     "before": "committed network: decode_step looped, states stacked / gathered per step (timed beside itself)",
     "unstacked": "+ fewer reshapes / concats per step (a state per layer, outputs concatenated once)",
-    "fused": "+ fused projections (one matrix per source per step; encoder-side context projection once)",
-    "row": "+ attention scores as one row (softmax on the last axis): the decoder now",
-    "encoder": "+ encoder with fewer operators (velocity, bridge): the network's forward now",
-    "loop": "the network now, its decoder step in an ONNX Loop instead of unrolled",
+    "fused": "+ fused projections (a matrix per source per step, the encoder's share once, Gemm + activation)",
+    "row": "+ attention scores as one row (softmax on the last axis): the network's forward now",
+    "encoder": "tried on the network now: encoder with fewer operators (velocity, bridge); not kept",
+    "loop": "tried on the network now: its decoder step in an ONNX Loop instead of unrolled",
 }
 
 
 # --------------------------------------------------------------------------------------------------------
-# the committed network's pieces, re-stated for the rows before the idea that replaced them
+# the committed decoder, re-stated for the rows before the ideas that replaced it, and the ideas not kept
 
-def _committed_encode(self, past):
-    """``Seq2SeqForecaster._encode`` as committed before issue 16 (zeros + differences, a reshape to split h_n)."""
+def _fewer_ops_encode(self, past):
+    """``Seq2SeqForecaster._encode`` with the velocity as past minus its copy shifted by one frame (x - x = 0 for
+    the first frame): no zeros built from the input's shape."""
     self._check_past(past)
     if self.input_velocity:
-        vel = torch.cat([torch.zeros_like(past[:, :1]), past[:, 1:] - past[:, :-1]], dim=1)
-        past = torch.cat([past, vel], dim=-1)
-    x = past if self.time2vec is None else torch.cat([past, self.time2vec(past)], dim=-1)
-    enc_states, h_n = self.encoder(x)
+        past = torch.cat([past, past - torch.cat([past[:, :1], past[:, :-1]], dim=1)], dim=-1)
+    return self.encoder(past if self.time2vec is None else torch.cat([past, self.time2vec(past)], dim=-1))
+
+
+def _fewer_ops_layer_states(self, h_n):
+    """``Seq2SeqForecaster._layer_states`` with a layer's two directions side by side by a transpose (B, 2H) and the
+    bridge as one Gemm + tanh per layer: no reshape built from h_n's shape, no gathers."""
     if self.bridge is None:
-        return enc_states, h_n
-    h_n = h_n.view(self.num_layers, 2, h_n.shape[1], self.hidden_size)
-    return enc_states, torch.tanh(self.bridge(torch.cat([h_n[:, 0], h_n[:, 1]], dim=-1)))
+        return [h_n[layer] for layer in range(self.num_layers)]
+    pairs = [h_n[2 * layer:2 * layer + 2] if self.num_layers > 1 else h_n for layer in range(self.num_layers)]
+    return [torch.tanh(self.bridge(pair.transpose(0, 1).flatten(1))) for pair in pairs]
 
 
 def _stepwise_forward(self, past):
-    """The committed point forecast: ``decode_step`` looped, the states (L, B, H) stacked each step."""
-    enc_states, keys, s = self.encode(past)
-    y, ys = past[:, -1], []
-    for _ in range(self.t_out):
-        y, s = self.decode_step(y, s, enc_states, keys)
-        ys.append(y)
-    return torch.stack(ys, dim=1)
+    """The committed point forecast, also when exported: ``decode_step`` looped, the states (L, B, H) stacked each
+    step (PyTorch's ``forward``)."""
+    return self._rollout(past, keep_dist=False)[0]
 
 
 def _unstacked_forward(self, past):
@@ -120,18 +123,15 @@ def _column_attention_context(self, ctx, att):
 
 
 def _variant(fc: nn.Module, idea: str) -> nn.Module:
-    """A copy of the forecaster ``fc`` whose network runs as it did up to ``idea`` (module docstring)."""
+    """A copy of the forecaster ``fc`` whose network runs as it does at ``idea`` (module docstring)."""
     fc = copy.deepcopy(fc).eval()
-    net = fc.net
     rebind = {"before": {"forward": _stepwise_forward},
               "unstacked": {"forward": _unstacked_forward},
               "fused": {"_attention_start": _column_attention_start,
                         "_attention_context": _column_attention_context},
-              "row": {}}.get(idea)
-    if rebind is None:  # encoder, loop: the network as it is
-        return fc
-    for name, fn in {"_encode": _committed_encode, **rebind}.items():
-        setattr(net, name, types.MethodType(fn, net))
+              "encoder": {"_encode": _fewer_ops_encode, "_layer_states": _fewer_ops_layer_states}}.get(idea, {})
+    for name, fn in rebind.items():  # row, loop: the network as it is
+        setattr(fc.net, name, types.MethodType(fn, fc.net))
     return fc
 
 
@@ -208,7 +208,7 @@ def loop_graph(fc: nn.Module, fps: float, opset: int = 17) -> bytes:
     the body frame and ``_point_start``, a Loop over one traced ``_point_step`` (keys and projected encoder states
     read from the outer scope), the y slots of the scanned u out of the body frame."""
     import onnx  # heavy optional dependency: graph surgery only
-    from onnx import TensorProto, compose, helper  # graph surgery of the Loop variant only
+    from onnx import TensorProto, compose, helper  # as above
 
     start_b, step_b, end_b, carried = _loop_pieces(fc, fps, opset)
     start, step = onnx.load_from_string(start_b), compose.add_prefix(onnx.load_from_string(step_b), "step/")
@@ -286,7 +286,7 @@ def _graphs(fc: nn.Module, fps: float) -> dict[str, bytes]:
 def _rows(fc: nn.Module, fps: float, calls: int, warmup: int, progress) -> list[dict]:
     """One record per idea: node counts, difference to the committed forward, p50 / p90 beside ``before``."""
     graphs = _graphs(fc, fps)
-    reference = _variant(fc, "before")
+    reference = fc  # in PyTorch the forward is the committed decode_step loop
     x1 = parity_poses(fc.layout, fps, 1, fc.t_in)
     runs = {idea: _runner(b) for idea, b in graphs.items()}
     records = []
@@ -380,13 +380,14 @@ def write_tables(df: pd.DataFrame, out: Path, meta: dict) -> None:
     md = ["# The chosen forecaster on ONNX Runtime: operators per decoder step, one graph per idea", "",
           f"Regenerate: `{meta['command']}`", "",
           f"- model: {meta['model']}; {meta['steps']} decoder steps (1 s at 15 FPS), batch 1, one intra-op thread.",
-          f"- machine: {meta['cpu']} ({meta['cores']} cores, this process on cores {meta['affinity']}); torch "
+          f"- machine: {meta['cpu']} ({meta['cores']} cores, this process on CPU {meta['affinity']}); torch "
           f"{meta['torch']}, onnxruntime {meta['onnxruntime']}; {meta['calls']} calls after {meta['warmup']} "
           "warm-up rounds per pair.",
           "- each row is timed beside `before` in the same process, calls interleaved (before, row, before, row ...): "
           "`before_p50_ms` is that pair's `before`, `ratio` = p50 / before p50 (the ratio carries, the machine's "
-          "speed moves). Rows add one idea each; `predict` times `Predictor.predict` (input checks included) of "
-          "`before` and of the network now; the others the bare `InferenceSession.run`.",
+          "speed moves). The rows down to `row` add an idea each, `encoder` and `loop` try one on the network now; "
+          "`predict` times `Predictor.predict` (input checks included) of `before` and of the network now, the "
+          "others the bare `InferenceSession.run`.",
           "- `onnx_nodes` / `onnx_nodes_ort`: nodes one call runs, exported / after ORT's graph optimisations (a Loop "
           "counts its body once per trip). `max_abs_vs_committed_m`: largest |ORT - the committed PyTorch forward| "
           "over batch 1 and 3, input lengths t_in and t_in + 7.", "",

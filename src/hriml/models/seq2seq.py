@@ -33,14 +33,19 @@ one :meth:`~Seq2SeqForecaster.decode_step` separately. The ``W h_i`` half of Eq.
 per sequence (``keys``), so a decoder step only projects s_{t-1}.
 
 Run time: at batch 1 an exported forecaster is bound by ONNX Runtime's cost per operator, not by arithmetic,
-so the point forecast (``output="point"``) runs the same maths as :meth:`~Seq2SeqForecaster.decode_step`
-with fewer operators per step (``_point_rollout``; measured in ``experiments/runtime/onnx_speed.md``):
-the linear maps are regrouped by what they read, so that a step multiplies each of y_{t-1}, each layer's
+so the exported point forecast (``output="point"``, while ``torch.onnx.is_in_onnx_export()``) runs the same
+maths as the :meth:`~Seq2SeqForecaster.decode_step` loop with fewer operators per step (``_point_rollout``;
+measured in ``experiments/runtime/onnx_speed.md``). In PyTorch ``forward`` stays that loop: there
+``nn.GRUCell`` is one fused kernel, and the regrouped form below makes a training step slower, not faster.
+The linear maps are regrouped by what they read, so that a step multiplies each of y_{t-1}, each layer's
 s_t and the head's hidden layer once (one matrix per source, all consumers side by side), the encoder
 states' share of the GRU input and of the head (the context C_t enters both linearly) is projected once per
 sequence, since sum_i alpha_{t,i} (W h_i) = W C_t, and the residual feedback y_t = y_{t-1} + g is carried
-in projected form. The states stay one (B, H) tensor per layer and the outputs are concatenated once. The
-parameters, and so every checkpoint, are those of the modules above; only round-off differs (~1e-7).
+in projected form; the hidden shares of the r / z gates and of the head are added to the rest inside one
+Gemm each (ONNX Runtime fuses it with the sigmoid / tanh), and the attention scores form one row. The states
+stay one (B, H) tensor per layer and the outputs are concatenated once. The parameters, and so every
+checkpoint, are those of the modules above; ONNX Runtime's forecast differs from PyTorch's by round-off
+(~1e-7 relative), as before.
 """
 
 from __future__ import annotations
@@ -207,20 +212,31 @@ class Seq2SeqForecaster(nn.Module):
 
         E = 2H with a bidirectional encoder, else H. keys is None without attention.
         """
-        enc_states, s0 = self._encode(past)
+        enc_states, h_n = self._encode(past)
         keys = self.attention.project_keys(enc_states) if self.attention is not None else None
-        return enc_states, keys, s0
+        return enc_states, keys, self._initial_state(h_n)
 
     def _encode(self, past: Tensor) -> tuple[Tensor, Tensor]:
-        """past (B, T_in, F) -> enc_states (B, T_in, E) and the decoder's initial state s0 (L, B, H)."""
+        """past (B, T_in, F) -> enc_states (B, T_in, E) and the encoder's last states h_n (L * dirs, B, H)."""
         self._check_past(past)
-        if self.input_velocity:  # frame-to-frame differences, 0 for the first frame (x - x)
-            past = torch.cat([past, past - torch.cat([past[:, :1], past[:, :-1]], dim=1)], dim=-1)
+        if self.input_velocity:  # frame-to-frame differences, 0 for the first frame
+            vel = torch.cat([torch.zeros_like(past[:, :1]), past[:, 1:] - past[:, :-1]], dim=1)
+            past = torch.cat([past, vel], dim=-1)
         x = past if self.time2vec is None else torch.cat([past, self.time2vec(past)], dim=-1)
-        enc_states, h_n = self.encoder(x)  # h_n (L * dirs, B, H), ordered (layer, direction)
+        return self.encoder(x)  # h_n (L * dirs, B, H) is ordered (layer, direction)
+
+    def _initial_state(self, h_n: Tensor) -> Tensor:
+        """The decoder's s0 (L, B, H) from h_n: per layer tanh(W [h_fwd; h_bwd] + b) with a bidirectional
+        encoder, else h_n."""
         if self.bridge is None:
-            return enc_states, h_n
-        return enc_states, torch.tanh(self.bridge(torch.cat([h_n[0::2], h_n[1::2]], dim=-1)))
+            return h_n
+        h_n = h_n.view(self.num_layers, 2, h_n.shape[1], self.hidden_size)
+        return torch.tanh(self.bridge(torch.cat([h_n[:, 0], h_n[:, 1]], dim=-1)))
+
+    def _layer_states(self, h_n: Tensor) -> list[Tensor]:
+        """The decoder's initial state as one (B, H) tensor per layer."""
+        s0 = self._initial_state(h_n)
+        return [s0[layer] for layer in range(self.num_layers)]
 
     def decode_step(self, y_prev: Tensor, s_prev: Tensor, enc_states: Tensor, keys: Tensor | None):
         """One decoder step, Eq. 10. y_prev (B, F), s_prev (L, B, H) -> (out, s_t (L, B, H)).
@@ -277,8 +293,8 @@ class Seq2SeqForecaster(nn.Module):
 
     def forward(self, past: Tensor) -> Tensor:
         """Point forecast: past (B, T_in, F) -> future (B, t_out, F) (the mixture mean for ``gmm``)."""
-        if self.output == "point":
-            return self._point_rollout(past)
+        if self.output == "point" and torch.onnx.is_in_onnx_export():
+            return self._point_rollout(past)  # the same maths in fewer ONNX operators (module docstring)
         return self._rollout(past, keep_dist=False)[0]
 
     # ---- the point forecast with fewer operators per step (module docstring, "Run time") ----------------------
@@ -337,8 +353,8 @@ class Seq2SeqForecaster(nn.Module):
         return n + z * (s - n)
 
     def _point_rollout(self, past: Tensor) -> Tensor:
-        """``forward`` for ``output="point"``: the maths of ``decode_step`` looped ``t_out`` times, regrouped
-        (``_regrouped_weights``) so that an exported step has few operators; past (B, T_in, F) -> (B, t_out, F)."""
+        """The exported ``forward`` of ``output="point"``: the maths of ``decode_step`` looped ``t_out`` times,
+        regrouped (``_regrouped_weights``) so that a step has few ONNX operators; (B, T_in, F) -> (B, t_out, F)."""
         w = self._regrouped_weights()
         ctx, u, s, q = self._point_start(w, past)
         us = []
@@ -350,8 +366,8 @@ class Seq2SeqForecaster(nn.Module):
     def _point_start(self, w: dict, past: Tensor):
         """The loop's inputs: ``ctx`` (``_attention_start``, or None), u (B, 4H + F) of y_0 (the last observed
         pose), and per layer s_0 (B, H) and its projection q_0 (``state`` of ``_regrouped_weights``)."""
-        enc_states, s0 = self._encode(past)
-        s = [s0[layer] for layer in range(self.num_layers)]
+        enc_states, h_n = self._encode(past)
+        s = self._layer_states(h_n)
         q = [F.linear(s[layer], *w["state"][layer][:2]) for layer in range(self.num_layers)]
         ctx = self._attention_start(w, enc_states) if self.attention is not None else None
         return ctx, F.linear(past[:, -1], *w["y"]), s, q
