@@ -13,7 +13,7 @@ import numpy as np
 
 from hriml.skeleton import PANOPTIC15
 
-__all__ = ["ACTIONS", "UNKNOWN", "check_pixels", "features_2d", "normalise_2d"]
+__all__ = ["ACTIONS", "UNKNOWN", "check_pixels", "features_2d", "labels_of", "normalise_2d"]
 
 ACTIONS: tuple[str, ...] = ("T-Pose", "Sit", "Stand", "Operate")
 UNKNOWN = -1  #: label ``predict`` gives a person it cannot classify (no neck or pelvis)
@@ -61,3 +61,11 @@ def features_2d(X_pixels) -> tuple[np.ndarray, np.ndarray]:
     vis = np.isfinite(Xn).all(axis=-1)
     coords = np.where(vis[..., None], Xn, 0.0).reshape(len(Xn), 2 * Xn.shape[1])  # explicit: N may be 0
     return np.concatenate([coords, vis.astype(np.float32)], axis=1).astype(np.float32), ok
+
+
+def labels_of(p: np.ndarray) -> np.ndarray:
+    """Class probabilities ``(N, n_classes)`` (NaN rows: unknown) -> labels ``(N,)`` int64, ``UNKNOWN`` where NaN."""
+    ok = np.isfinite(p).all(axis=1)
+    out = np.full(len(p), UNKNOWN, dtype=np.int64)
+    out[ok] = p[ok].argmax(axis=1)
+    return out

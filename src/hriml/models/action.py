@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from hriml.data.action_features import ACTIONS, UNKNOWN, check_pixels, features_2d
+from hriml.data.action_features import ACTIONS, UNKNOWN, check_pixels, features_2d, labels_of
 
 __all__ = ["ActionClassifier", "features_2d", "UNKNOWN"]
 
@@ -65,8 +65,4 @@ class ActionClassifier(nn.Module):
 
     def predict(self, X_pixels) -> np.ndarray:
         """Pixels ``(N, J, 2)`` (or ``(J, 2)``) -> labels ``(N,)`` int64 indexing ``ACTIONS``; ``-1`` if unknown."""
-        p = self.predict_proba(X_pixels)
-        ok = np.isfinite(p).all(axis=1)
-        out = np.full(len(p), UNKNOWN, dtype=np.int64)
-        out[ok] = p[ok].argmax(axis=1)
-        return out
+        return labels_of(self.predict_proba(X_pixels))

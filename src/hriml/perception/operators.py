@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hriml import kinds
-from hriml.data.action_features import ACTIONS, UNKNOWN, check_pixels, features_2d
+from hriml.data.action_features import ACTIONS, check_pixels, features_2d, labels_of
 from hriml.onnx_sessions import open_session
 
 __all__ = ["identify_operators", "load_action_classifier", "OnnxActionClassifier", "MODEL_KIND"]
@@ -76,11 +76,7 @@ class OnnxActionClassifier:
 
     def predict(self, X_pixels) -> np.ndarray:
         """Pixels -> labels ``(N,)`` int64 indexing ``ACTIONS``; ``-1`` if unknown."""
-        p = self.predict_proba(X_pixels)
-        ok = np.isfinite(p).all(axis=1)
-        out = np.full(len(p), UNKNOWN, dtype=np.int64)
-        out[ok] = p[ok].argmax(axis=1)
-        return out
+        return labels_of(self.predict_proba(X_pixels))
 
 
 def _label_name(v) -> str | None:
