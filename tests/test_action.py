@@ -167,7 +167,11 @@ def test_train_action_task_writes_the_run_and_logs_to_mlflow(tmp_path, monkeypat
                                           "action.batch_size=64", "action.log_every=1", "seed=2"])
     assert cfg.action.lr == 0.003 and cfg.logger.experiment_name == "hriml-action" and cfg.logger.enabled
     run = tmp_path / "run"
+    from mlflow.tracking._tracking_service import utils as state  # MLflow's global URI, which has no getter
+
+    before = state._tracking_uri
     m = run_task(ActionTask(), cfg, run)
+    assert state._tracking_uri == before, "the run left MLflow's global tracking URI changed (Lightning sets it)"
     for f in ("action_classifier.pt", "confusion.csv", "confusion.md", "metrics.json"):
         assert (run / f).is_file(), f
     saved = json.loads((run / "metrics.json").read_text())

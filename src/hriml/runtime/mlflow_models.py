@@ -14,13 +14,13 @@ local ``.onnx`` without it).
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from hriml.mlflow_uri import kept_tracking_uri
 from hriml.onnx_sessions import open_session
 
 __all__ = ["MODEL_URI_PREFIXES", "download_model", "is_model_uri", "log_onnx_model"]
@@ -42,25 +42,6 @@ def _tracking_uri(tracking_uri: str | None) -> str:
     return f"sqlite:///{(Path.cwd() / 'mlruns' / 'mlflow.db').resolve()}"
 
 
-@contextlib.contextmanager
-def _tracking(uri: str):
-    """MLflow's global tracking URI set to ``uri`` for the block, then restored (a library leaves the user's as
-    it found it)."""
-    import mlflow  # heavy optional dependency: only when a model is logged or fetched
-
-    before = mlflow.get_tracking_uri() if mlflow.is_tracking_uri_set() else None
-    before_env = os.environ.get("MLFLOW_TRACKING_URI")  # set_tracking_uri writes the variable too
-    mlflow.set_tracking_uri(uri)
-    try:
-        yield mlflow
-    finally:
-        mlflow.set_tracking_uri(before or "")
-        if before_env is None:
-            os.environ.pop("MLFLOW_TRACKING_URI", None)
-        else:
-            os.environ["MLFLOW_TRACKING_URI"] = before_env
-
-
 def log_onnx_model(run_id: str, path: Path, example: np.ndarray, tracking_uri: str | None = None,
                    registered_name: str | None = None, alias: str | None = "candidate") -> dict:
     """Log the forecaster file ``path`` as the MLflow model ``forecaster`` of run ``run_id``; returns
@@ -71,7 +52,7 @@ def log_onnx_model(run_id: str, path: Path, example: np.ndarray, tracking_uri: s
     session = open_session(path, threads=1)
     prediction = session.run(None, {"past": example.astype(np.float32)})[0]
     signature = infer_signature(example.astype(np.float32), prediction)
-    with _tracking(_tracking_uri(tracking_uri)) as mlflow, mlflow.start_run(run_id=run_id):
+    with kept_tracking_uri(_tracking_uri(tracking_uri)) as mlflow, mlflow.start_run(run_id=run_id):
         info = mlflow.onnx.log_model(onnx.load(str(path)), name="forecaster", signature=signature,
                                      input_example=example.astype(np.float32), registered_model_name=registered_name,
                                      save_as_external_data=False, onnx_execution_providers=["CPUExecutionProvider"])
@@ -102,7 +83,7 @@ def _check_registered(uri: str, client) -> None:
 
 def download_model(uri: str, dst: Path | None = None, tracking_uri: str | None = None) -> Path:
     """The ``.onnx`` file of the MLflow model ``uri``, downloaded to ``dst`` (default: a fresh temporary folder)."""
-    with _tracking(_tracking_uri(tracking_uri)) as mlflow:
+    with kept_tracking_uri(_tracking_uri(tracking_uri)) as mlflow:
         if uri.startswith("models:/"):
             _check_registered(uri, mlflow.MlflowClient())
         folder = Path(dst) if dst is not None else Path(tempfile.mkdtemp(prefix="hriml_model_"))

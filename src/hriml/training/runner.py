@@ -29,6 +29,7 @@ from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
 from hriml.files import atomic_write_text
+from hriml.mlflow_uri import kept_tracking_uri
 from hriml.training.tracking import ensure_experiment, flatten, log_run, resolve_tracking_uri, unlogged, write_run
 
 __all__ = ["Task", "LightningTask", "PlainTask", "Fitted", "Outcome", "run_task", "run_dir_of", "resume_path",
@@ -211,7 +212,10 @@ def run_task(task: Task, cfg: DictConfig, run_dir: str | Path | None = None) -> 
     run_dir = Path(run_dir) if run_dir is not None else run_dir_of(cfg)
     _prepare(cfg, run_dir)
     if isinstance(task, LightningTask):
-        return _fit(task, cfg, run_dir)
+        if not cfg.logger.get("enabled"):
+            return _fit(task, cfg, run_dir)
+        with kept_tracking_uri():  # Lightning's MLFlowLogger sets MLflow's global URI and never restores it
+            return _fit(task, cfg, run_dir)
     if isinstance(task, PlainTask):
         return _run_plain(task, cfg, run_dir)
     raise ValueError(f"task: {type(task).__name__} is neither a LightningTask nor a PlainTask")
