@@ -63,7 +63,7 @@ def test_team_metrics_follow_their_definitions():
 def test_safety_trial_counts_trajectories():
     m = run_task("safety_static", seed=0, n_trajectories=3, max_time_s=80.0).metrics
     assert m["trajectories"] == 3 and 0.0 <= m["safety_rate"] <= 1.0
-    assert m["timeouts"] + m["contacts"] >= round(3 * (1 - m["safety_rate"]))
+    assert m["timeouts"] + m["contacts_5cm"] >= round(3 * (1 - m["safety_rate"]))
     assert m["closest_m"] > 0.0
 
 

@@ -1,12 +1,20 @@
 """The multi-human tasks of the context-aware MHRI seed (``../shared/seeds/002_4aff0bbf65384545.txt`` §2.1,
 Fig. 1, §5.6, Table V), simulated with a UR5 under the seed's controller.
 
-The robot (:class:`SimulatedUR5`): each 20 ms control step the task goal becomes a target through the
-potential field of Eqs. 10-13 (attraction to the goal, repulsion from every joint of every person closer
-than ``tau_d``) clamped to the workspace, the target becomes joint references by the UR5's inverse
-kinematics (nearest solution), and the joint-space MPC of Eqs. 16-22 (PANOC + augmented Lagrangian) gives
-the joint accelerations, integrated exactly (the double integrator of Eq. 17). A solver that does not
-converge never sends its command: the robot brakes (``safe_stop``) and the step is counted.
+The robot (:class:`SimulatedUR5`), the whole pipeline of the seed's Fig. 7 at 50 Hz: each 20 ms control step
+the task goal becomes a target through the potential field of Eqs. 10-13 (attraction to the goal, repulsion
+from every joint of every obstacle closer than ``tau_d``) clamped to the workspace, the target becomes joint
+references by the UR5's inverse kinematics (nearest solution), the first-order filter of Eq. 23 smooths the
+joint reference (alpha = e^{-1/3} per step, the seed's T_s = 1 sample and tau = 3 samples of §5.5;
+``filter_alpha=None`` takes it out), and the joint-space MPC of Eqs. 16-22 (PANOC + augmented Lagrangian;
+the preset by name, ``mpc="seed"``) gives the joint accelerations, integrated exactly (the double integrator
+of Eq. 17). A solver that does not converge never sends its command: the robot brakes (``safe_stop``) and the
+step is counted.
+
+The obstacles pass through an :class:`~hriml.robot.obstacles.ObstacleMemory` (``guard=True``): a missing
+(NaN) joint or a dropped person stays an obstacle where it was last seen for ``hold_s``, and when the newest
+frame is older than ``max_age_s`` the robot makes a protective stop (full deceleration, counted in
+``stopped_steps``) until a fresh frame arrives.
 
 The people: each person's right hand follows a script of minimum-jerk moves (rest, reach, hold, retreat)
 that reacts to the robot's events (an operator comes to take a block once the robot has brought it); the
@@ -36,7 +44,14 @@ Tasks (Fig. 1):
     The robot moves back and forth between two points; a person's hand rests on the straight path
     (static) or sweeps across it (dynamic). A trajectory (one move) is *safe* when the end effector reaches
     its goal within ``timeout_s`` and never comes closer than ``contact_m`` to a joint. Safety rate = safe
-    trajectories / trajectories (seed: 96 % static, 90 % dynamic).
+    trajectories / trajectories (seed: 96 % static, 90 % dynamic; §5.6.2: "the percentage of trajectories that
+    the robot can safely avoid human interference").
+``safety_step_in`` (a stress test, not in the seed)
+    The safety trial's robot; a person darts a hand (0.45 s minimum-jerk move, up to ~1.5 m/s) into the path
+    0.15 m ahead of the moving tool, holds it there 1-2 s, withdraws and waits 2-5 s.
+``safety_crossing`` (a stress test, not in the seed)
+    The safety trial's robot; two people (the multi-operator cast's subjects) sweep their hands across the path
+    at the same time in opposite directions, crossing above its middle, at random times.
 ``autonomous`` (Table V row 1)
     The robot carries ``n_blocks`` blocks from the pick point to the place point on its own; a non-operator
     reaches into the workspace now and then.
@@ -59,6 +74,17 @@ Team metrics (Table V, after the seed's §5.6.2 and its ref. [54]), each a share
 - ``i_del``: interference delay: the share of time a non-operator is inside the robot's safety threshold
   ``tau_d`` while the robot works (included in ``c_act``; 0 when every person is an operator).
 
+Safety measured on the true poses every control step (:class:`hriml.sim.separation.SafetyMonitor`, whose
+docstring defines them): ``sep_min_m`` (closest body capsule to robot link capsule), ``contacts`` and
+``contact_s``, ``psd_s`` / ``psd_measured_s`` (time inside the ISO/TS 15066 protective separation distance),
+``near_s`` and ``v_near_max_mps`` (the robot's largest point speed while a person is within ``near_m``),
+``v_max_mps``, over the *guarded* people: everyone in the safety trials; in a collaboration everyone but the
+operator exchanging an object with the robot (hand-over, taking the held object) and for 2 s after it. The
+seed's own criterion is kept beside them: ``contacts_5cm`` and ``closest_m`` (the tool within ``contact_m``
+of a joint) and ``safety_rate``. Smoothness: ``jerk_rms`` (tool) and ``ref_gap_rms_m`` (the tool's distance
+from the IK's unfiltered reference), defined in ``_smoothness``. ``dropout_s`` > 0 makes perception drop a
+person for that long whenever the person comes within ``dropout_near_m`` of the tool.
+
 Table V and the safety rates over seeds: ``hriml-bench multihuman`` (:mod:`hriml.bench.multihuman`).
 
 Hand-written: the task scripts and metric bookkeeping are the seed's protocol; the parts are
@@ -76,13 +102,23 @@ import numpy as np
 from hriml.data.gestures import t_pose
 from hriml.data.guided import guided_poses, place_for
 from hriml.data.synthetic import make_subjects, minimum_jerk
+from hriml.robot.filters import FirstOrderFilter
 from hriml.robot.mpc import JointMPC, MPCConfig, SolverNotConverged, safe_stop
+from hriml.robot.obstacles import ObstacleMemory
 from hriml.robot.targets import TargetGenerator
-from hriml.robot.ur5 import MAX_REACH, UnreachableError, fk, ik_position
+from hriml.robot.ur5 import MAX_REACH, UnreachableError, fk, ik_position, jacobian
+from hriml.sim.separation import SafetyMonitor
 
-__all__ = ["SimulatedUR5", "HandScript", "TASKS", "run_task", "TrialResult", "Percept", "t_pose"]
+__all__ = ["SimulatedUR5", "HandScript", "TASKS", "SAFETY_TASKS", "MPC_PRESETS", "FILTER_ALPHA", "run_task",
+           "TrialResult", "Percept", "t_pose"]
 
-TASKS = ("safety_static", "safety_dynamic", "autonomous", "operator_nonoperator", "multi_operator")
+SAFETY_TASKS = ("safety_static", "safety_dynamic", "safety_step_in", "safety_crossing")
+TASKS = ("safety_static", "safety_dynamic", "autonomous", "operator_nonoperator", "multi_operator", "safety_step_in",
+         "safety_crossing")  # appended, not sorted: a task's index seeds its random numbers
+#: Eq. 23's alpha per 20 ms control step: the seed's T_s = 1 (one sample), tau = 3 (samples), alpha = e^{-1/3}
+FILTER_ALPHA = math.exp(-1.0 / 3.0)
+#: the joint MPC's presets by name (the seed's §5.5 values: :class:`MPCConfig`'s defaults)
+MPC_PRESETS = {"seed": MPCConfig()}
 
 # scene (the robot_base frame, z up, metres): the UR5 stands on a table 0.8 m high, the people on the floor
 # facing it across the table (along -x); pick, place and hand-over points above the table top
@@ -97,24 +133,32 @@ BASE_HEIGHT = 0.8  # the robot base above the people's floor
 # ------------------------------------------------------------------------------------------ the robot
 
 class SimulatedUR5:
-    """A UR5 whose end effector is driven toward a goal by the seed's controller (see the module docstring).
+    """A UR5 whose end effector is driven toward a goal by the seed's controller, Fig. 7 (module docstring).
 
-    ``step(goal, people)`` advances one control period ``dt`` and returns the end-effector position
-    (``robot_base`` frame = world). ``people``: perceived joints ``(P, J, 3)`` (NaN = missing).
+    ``step(goal, people, stop=False)`` advances one control period ``dt`` and returns the end-effector position
+    (``robot_base`` frame = world): potential field + workspace clamp (Eqs. 10-13) -> IK -> the first-order filter
+    (Eq. 23) on the joint reference when ``filter`` is given -> joint MPC -> the double integrator (Eq. 18).
+    ``people``: the obstacles' joints ``(P, J, 3)`` (NaN = missing). ``stop=True`` is a protective stop: the
+    robot brakes at full deceleration (``safe_stop``) whatever the goal, and the filter restarts from the
+    robot's joints afterwards. ``q_ref_raw`` is the IK's reference, ``q_ref`` what the MPC was given.
     """
 
     def __init__(self, q0=HOME_Q, dt: float = 0.02, tau_d: float = 0.30, delta: float = 0.6, mpc=None,
-                 targets=None):
+                 targets=None, filter: FirstOrderFilter | None = None):
         self._fk = fk
         self.dt = float(dt)
         self.q = np.array(q0, dtype=np.float64)
         self.qdot = np.zeros(6)
+        self.u = np.zeros(6)
+        self.q_ref_raw = self.q.copy()
         self.q_ref = self.q.copy()
         self.mpc = mpc or JointMPC(MPCConfig())
         self.targets = targets or TargetGenerator(tau_d=tau_d, delta=delta, R=MAX_REACH)
+        self.filter = filter.reset(self.q) if filter is not None else None
         self.tau_d = float(tau_d)
         self.n_unreachable = 0
         self.n_not_converged = 0
+        self.n_stopped = 0
         self.solve_s = 0.0
         self.n_steps = 0
 
@@ -122,13 +166,30 @@ class SimulatedUR5:
     def ee(self) -> np.ndarray:
         return self._fk(self.q)[:3, 3].copy()
 
-    def step(self, goal: np.ndarray, people: np.ndarray | None) -> np.ndarray:
-        ee = self.ee
-        target = self.targets.step(ee, goal, people)
+    def step(self, goal: np.ndarray, people: np.ndarray | None, stop: bool = False) -> np.ndarray:
+        if stop:
+            self.n_stopped += 1
+            u = safe_stop(self.qdot, self.mpc.config.qddot_max, self.dt)
+            if self.filter is not None:
+                self.filter.reset(self.q)
+            self.q_ref_raw = self.q_ref = self.q.copy()
+        else:
+            u = self._control(goal, people)
+        self.n_steps += 1
+        dt = self.dt
+        self.q = self.q + self.qdot * dt + 0.5 * u * dt * dt  # Eq. 18, exact for constant u
+        self.qdot = self.qdot + u * dt
+        self.u = u
+        return self.ee
+
+    def _control(self, goal: np.ndarray, people: np.ndarray | None) -> np.ndarray:
+        """Fig. 7 from the goal to the joint accelerations of this step."""
+        target = self.targets.step(self.ee, goal, people)  # Eqs. 10-13 + the workspace clamp
         try:
-            self.q_ref = ik_position(target, q_ref=self.q)
+            self.q_ref_raw = ik_position(target, q_ref=self.q)
         except UnreachableError:
             self.n_unreachable += 1  # keep the previous joint reference: never command a wrong pose
+        self.q_ref = self.filter.step(self.q_ref_raw) if self.filter is not None else self.q_ref_raw  # Eq. 23
         t0 = time.perf_counter()
         try:
             u = self.mpc.step(self.q, self.qdot, self.q_ref)
@@ -136,11 +197,7 @@ class SimulatedUR5:
             self.n_not_converged += 1
             u = safe_stop(self.qdot, self.mpc.config.qddot_max, self.dt)
         self.solve_s += time.perf_counter() - t0
-        self.n_steps += 1
-        dt = self.dt
-        self.q = self.q + self.qdot * dt + 0.5 * u * dt * dt  # Eq. 18, exact for constant u
-        self.qdot = self.qdot + u * dt
-        return self.ee
+        return u
 
     def moving(self, eps: float = 0.02) -> bool:
         return float(np.abs(self.qdot).max()) > eps
@@ -171,6 +228,7 @@ class HandScript:
         self.moves: list = []  # (t0, t1, p0, p1, active)
         self.free_at = 0.0
         self.last = self.rest.copy()
+        self.version = 0  # counts the changes of the queue (the truth's cache is recomputed on a change)
 
     def schedule(self, t0: float, p, duration: float, active: bool = True) -> float:
         """Append a move to ``p`` starting no earlier than ``t0`` (and the end of the queue); its end time."""
@@ -178,6 +236,7 @@ class HandScript:
         p = np.asarray(p, dtype=np.float64)
         self.moves.append((start, start + duration, self.last.copy(), p, active))
         self.free_at, self.last = start + duration, p
+        self.version += 1
         return start + duration
 
     def hold(self, t0: float, duration: float, active: bool = True) -> float:
@@ -189,6 +248,7 @@ class HandScript:
         self.moves = [m for m in self.moves if m[1] <= t]
         self.moves.append((t, t, here, here, False))
         self.free_at, self.last = t, here
+        self.version += 1
 
     def hand(self, t: float) -> np.ndarray:
         for t0, t1, p0, p1, _ in reversed(self.moves):
@@ -203,8 +263,14 @@ class HandScript:
 
     def poses(self, t: float) -> np.ndarray:
         """The whole body ``(17, 3)`` (INHARD17, ``robot_base`` frame) with the hand where the script puts it."""
-        return guided_poses(self.hand(t)[None] + self._lift, np.array([t]), subject=self.subject,
-                            stance=self.stance, layout="INHARD17", seed=self.seed, look_at=(0.0, 0.0))[0] - self._lift
+        return self.poses_at(np.array([t]))[0]
+
+    def poses_at(self, ts) -> np.ndarray:
+        """The body at the times ``ts`` ``(T,)`` at once: ``(T, 17, 3)`` (one call of ``guided_poses``)."""
+        ts = np.asarray(ts, dtype=np.float64).reshape(-1)
+        hands = np.stack([self.hand(float(t)) for t in ts]) + self._lift
+        return guided_poses(hands, ts, subject=self.subject, stance=self.stance, layout="INHARD17", seed=self.seed,
+                            look_at=(0.0, 0.0)) - self._lift
 
 
 # ------------------------------------------------------------------------------------------ trials
@@ -216,16 +282,21 @@ class TrialResult:
     metrics: dict
     seconds: float
     ticks: list | None = None  # with a perception hook: one dict per perception tick (see the module doc)
+    ee_path: np.ndarray | None = None  # the tool's position after each control step (n, 3), robot_base
 
 
 @dataclass
 class Percept:
     """What a perception hook returns for one tick: ``joints (P', J, 3)`` (``robot_base``, NaN = missing),
-    ``operators (P',)`` bool (identified operators), ``timings`` ms per stage (``"total"``: frame to people)."""
+    ``operators (P',)`` bool (identified operators), ``timings`` ms per stage (``"total"``: frame to people),
+    ``ids (P',)`` the people's track ids (None: the row index), ``stamp`` the frame's capture time (s; None: now).
+    A hook may return None: no new frame this tick."""
 
     joints: np.ndarray
     operators: np.ndarray
     timings: dict = field(default_factory=dict)
+    ids: np.ndarray | None = None
+    stamp: float | None = None
 
 
 def _min_dist(ee: np.ndarray, joints: np.ndarray | None) -> float:
@@ -238,21 +309,7 @@ def _min_dist(ee: np.ndarray, joints: np.ndarray | None) -> float:
 
 def _people(task: str, seed: int, rng, max_time_s: float) -> list[HandScript]:
     if task.startswith("safety"):
-        mid = 0.5 * (PICK + PLACE) - np.array([0.0, 0.0, 0.05])  # a hand on the path, just below the tool
-        sweep = np.array([mid + [0.05, -0.2, 0.0], mid + [0.05, 0.2, 0.0]])
-        pts = np.array([mid]) if task == "safety_static" else sweep
-        h = HandScript("obstacle", "nonoperator", rest=mid + np.array([0.30, 0.0, 0.0]), reach_points=pts,
-                       seed=seed)
-        if task == "safety_static":  # the hand rests in the middle of the robot's path (§5.6.3)
-            h.hold(h.schedule(0.0, mid + rng.normal(0.0, 0.01, 3), 1.0), max_time_s)
-        else:  # the hand moves into the path at random places and times, pauses, moves on or withdraws
-            t = rng.uniform(0.0, 2.0)
-            while t < max_time_s:
-                on_path = sweep[0] + rng.uniform(0.0, 1.0) * (sweep[1] - sweep[0]) + rng.normal(0.0, 0.02, 3)
-                t = h.hold(h.schedule(t, on_path, rng.uniform(0.6, 1.2)), rng.uniform(0.3, 1.5))
-                if rng.random() < 0.5:
-                    t = h.hold(h.schedule(t, h.rest, rng.uniform(0.6, 1.2)), rng.uniform(0.5, 3.0))
-        return [h]
+        return _safety_people(task, seed, rng, max_time_s)
     n_ops = {"autonomous": 0, "operator_nonoperator": 1, "multi_operator": 2}[task]
     people = [HandScript(f"operator{i + 1}", "operator", rest=np.array([0.80, 0.15 - 0.5 * i, 0.15]),
                          reach_points=np.array([HANDOVER + [0.05, -0.5 * i, 0.0], HANDOVER + [0.05, -0.5 * i, 0.1]]),
@@ -264,14 +321,61 @@ def _people(task: str, seed: int, rng, max_time_s: float) -> list[HandScript]:
     return people
 
 
+def _safety_people(task: str, seed: int, rng, max_time_s: float) -> list[HandScript]:
+    """The obstacles of the safety trials (module docstring); ``safety_step_in``'s darts are scheduled by the
+    trial (they aim ahead of the tool)."""
+    mid = 0.5 * (PICK + PLACE) - np.array([0.0, 0.0, 0.05])  # a hand on the path, just below the tool
+    sweep = np.array([mid + [0.05, -0.2, 0.0], mid + [0.05, 0.2, 0.0]])
+    if task == "safety_crossing":
+        return _crossing_people(mid, seed, rng, max_time_s)
+    pts = {"safety_static": np.array([mid]), "safety_dynamic": sweep,
+           "safety_step_in": np.array([mid + [0.0, -0.25, 0.05], mid + [0.0, 0.25, 0.05]])}[task]
+    h = HandScript("obstacle", "nonoperator", rest=mid + np.array([0.30, 0.0, 0.0]), reach_points=pts, seed=seed)
+    if task == "safety_static":  # the hand rests in the middle of the robot's path (§5.6.3)
+        h.hold(h.schedule(0.0, mid + rng.normal(0.0, 0.01, 3), 1.0), max_time_s)
+    elif task == "safety_dynamic":  # the hand moves into the path at random places and times, pauses, moves on
+        t = rng.uniform(0.0, 2.0)
+        while t < max_time_s:
+            on_path = sweep[0] + rng.uniform(0.0, 1.0) * (sweep[1] - sweep[0]) + rng.normal(0.0, 0.02, 3)
+            t = h.hold(h.schedule(t, on_path, rng.uniform(0.6, 1.2)), rng.uniform(0.3, 1.5))
+            if rng.random() < 0.5:
+                t = h.hold(h.schedule(t, h.rest, rng.uniform(0.6, 1.2)), rng.uniform(0.5, 3.0))
+    return [h]
+
+
+def _crossing_people(mid: np.ndarray, seed: int, rng, max_time_s: float) -> list[HandScript]:
+    """Two people (the multi-operator cast's subjects) whose hands sweep across the robot's path at the same time
+    in opposite directions, crossing each other above its middle, at random times."""
+    ends = [np.array([mid + [0.03, -0.15, 0.0], mid + [0.03, 0.15, 0.0]]),
+            np.array([mid + [0.10, 0.15, 0.05], mid + [0.10, -0.15, 0.05]])]
+    people = [HandScript(f"crosser{i + 1}", "nonoperator", rest=mid + np.array([0.30, (-0.2, 0.2)[i], 0.0]),
+                         reach_points=ends[i], seed=seed + 10 + i, subject_index=1 + i) for i in range(2)]
+    t = rng.uniform(0.5, 2.5)
+    while t < max_time_s:
+        sweep_s = rng.uniform(1.0, 1.6)
+        for h, (a, b) in zip(people, ends):
+            end = h.hold(h.schedule(h.hold(h.schedule(t, a, 0.8), 0.2), b, sweep_s), 0.3)
+            h.schedule(end, h.rest, 1.0)
+        t = max(h.free_at for h in people) + rng.uniform(1.0, 4.0)
+    return people
+
+
 def run_task(task: str, seed: int = 0, n_blocks: int = 6, n_trajectories: int = 10, dt: float = 0.02,
              perception_hz: float = 10.0, perception_noise_m: float = 0.02, tau_d: float = 0.30,
              contact_m: float = 0.05, timeout_s: float = 20.0, max_time_s: float = 600.0,
-             reach_tol_m: float = 0.02, perception=None, registration_s: float = 2.0) -> TrialResult:
+             reach_tol_m: float = 0.02, perception=None, registration_s: float = 2.0,
+             filter_alpha: float | None = FILTER_ALPHA, mpc: str | MPCConfig = "seed", guard: bool = True,
+             hold_s: float = 1.0, max_age_s: float = 0.3, dropout_s: float = 0.0, dropout_near_m: float = 0.35,
+             near_m: float = 0.30) -> TrialResult:
     """One trial of ``task`` (see :data:`TASKS`); metrics as in the module docstring.
 
     ``perception``: ``None`` (truth + Gaussian noise) or a hook ``perception(t, truth) -> Percept``; with a hook,
     ``registration_s`` seconds of T-pose registration first when the task has operators (module docstring).
+    ``filter_alpha``: Eq. 23's alpha per control step on the joint reference (None: no filter). ``mpc``: a name of
+    :data:`MPC_PRESETS` or an :class:`MPCConfig`. ``guard``: the obstacles go through an
+    :class:`~hriml.robot.obstacles.ObstacleMemory` (``hold_s``; a frame older than ``max_age_s`` stops the robot);
+    False: the last frame as it is. ``dropout_s`` > 0: perception drops a person for that long each time the
+    person comes within ``dropout_near_m`` of the tool. ``near_m``: the distance of ``v_near_max_mps``.
     """
     if task not in TASKS:
         raise ValueError(f"task {task!r}: expected one of {list(TASKS)}")
@@ -279,15 +383,28 @@ def run_task(task: str, seed: int = 0, n_blocks: int = 6, n_trajectories: int = 
     trial = _Trial(task, seed, n_blocks=n_blocks, n_trajectories=n_trajectories, dt=dt, perception_hz=perception_hz,
                    perception_noise_m=perception_noise_m, tau_d=tau_d, contact_m=contact_m, timeout_s=timeout_s,
                    max_time_s=max_time_s, reach_tol_m=reach_tol_m, perception=perception)
+    trial.configure(filter_alpha=filter_alpha, mpc=mpc, guard=guard, hold_s=hold_s, max_age_s=max_age_s,
+                    dropout_s=dropout_s, dropout_near_m=dropout_near_m, near_m=near_m)
     if perception is not None:
         trial.register(registration_s)
     n = trial.run()
-    return TrialResult(task, seed, trial.metrics(n), time.perf_counter() - wall0, trial.ticks)
+    return TrialResult(task, seed, trial.metrics(n), time.perf_counter() - wall0, trial.ticks,
+                       trial.ee_log[:trial.n_control].copy())
+
+
+def mpc_config(mpc: str | MPCConfig) -> MPCConfig:
+    """An :class:`MPCConfig` from a preset name of :data:`MPC_PRESETS` or the config itself."""
+    if isinstance(mpc, MPCConfig):
+        return mpc
+    if mpc not in MPC_PRESETS:
+        raise ValueError(f"mpc preset {mpc!r}: expected one of {sorted(MPC_PRESETS)} or an MPCConfig")
+    return MPC_PRESETS[mpc]
 
 
 class _Trial:
     """One trial of :func:`run_task` as named steps: the cast and the robot, the registration, and per control step
-    perception, the non-operators' intrusions, the task's progress, the robot's step and the activity bookkeeping.
+    the true poses, perception, the non-operators' intrusions, the task's progress, the robot's step and the
+    activity and safety bookkeeping.
     """
 
     def __init__(self, task: str, seed: int, *, n_blocks: int, n_trajectories: int, dt: float, perception_hz: float,
@@ -299,7 +416,6 @@ class _Trial:
         self.tau_d, self.contact_m, self.timeout_s = tau_d, contact_m, timeout_s
         self.max_time_s, self.reach_tol_m = max_time_s, reach_tol_m
         self.rng = np.random.default_rng(np.random.SeedSequence([seed, TASKS.index(task)]))
-        self.robot = SimulatedUR5(dt=dt, tau_d=tau_d)
         self.people = _people(task, seed, self.rng, max_time_s)
         self.nonops = [p for p in self.people if p.role == "nonoperator"]
         self.ops = [p for p in self.people if p.role == "operator"]
@@ -310,17 +426,36 @@ class _Trial:
         self.r_wait = np.zeros(self.steps, bool)
         self.h_active = np.zeros((self.steps, max(len(self.people), 1)), bool)
         self.interf = np.zeros(self.steps, bool)
+        self.ee_log, self.n_control = np.zeros((self.steps, 3)), 0
+        self.ref_gap = np.zeros(self.steps)
         self.truth = self.perceived = None
+        self.perceived_ids = None
+        self._block = None  # the true poses of the next few steps: (first step, versions, (n, P, 17, 3))
         self.next_percept = 0.0
         self.next_intrusion = self.rng.uniform(3.0, 10.0)
         self.delivered = self.trajectories = self.safe = self.timeouts = self.contacts = 0
         self.closest = math.inf
-        self.traj_start, self.traj_min = 0.0, math.inf
+        self.traj_start, self.traj_min, self.traj_times = 0.0, math.inf, []
         self.phase, self.goal, self.ready_at, self.presenter = "to_pick", PICK, 0.0, None
+        self.exchange_until = np.full(len(self.people), -math.inf)
         self.ticks: list | None = None
         if task == "multi_operator":
             self.presenter = self.ops[0]
             self.phase, self.ready_at = "wait_object", self._publish(self.presenter, 0.0)
+
+    def configure(self, *, filter_alpha, mpc, guard: bool, hold_s: float, max_age_s: float, dropout_s: float,
+                  dropout_near_m: float, near_m: float) -> None:
+        """The controller (Fig. 7's filter, the MPC preset), the obstacle guard, the perception dropouts and the
+        safety monitor."""
+        filt = None if filter_alpha is None else FirstOrderFilter(alpha=filter_alpha)
+        self.robot = SimulatedUR5(dt=self.dt, tau_d=self.tau_d, mpc=JointMPC(mpc_config(mpc)), filter=filt)
+        self.guard = bool(guard)
+        self.memory = ObstacleMemory(hold_s=hold_s, max_age_s=max_age_s)
+        self.dropout_s, self.dropout_near_m = float(dropout_s), float(dropout_near_m)
+        self.drop_until = np.full(len(self.people), -math.inf)
+        self.drop_armed = np.ones(len(self.people), bool)
+        self.monitor = SafetyMonitor(self.dt, near_m=near_m)
+        self.next_step_in = self.rng.uniform(1.0, 3.0) if self.task == "safety_step_in" else math.inf
 
     def _publish(self, op: HandScript, t: float) -> float:
         """An operator holds the marked object up at its task point; the time it is there."""
@@ -346,9 +481,12 @@ class _Trial:
         k = 0
         for k in range(self.steps):
             t = k * self.dt
+            self.truth = self.true_poses(k, t)
             tick = self.perceive(t)
             if not self.safety:
                 self.intrude(t)
+            elif self.task == "safety_step_in":
+                self.step_in(t)
             ee = self.robot.ee
             at = float(np.linalg.norm(ee - self.goal)) < self.reach_tol_m if self.goal is not None else False
             waiting = False
@@ -359,27 +497,81 @@ class _Trial:
                 waiting = self.advance(t, ee, at)
                 if self.delivered >= self.n_blocks:
                     break
-            self.control(k, ee, waiting, tick)
+            self.control(k, t, ee, waiting, tick)
             self.record_activity(k, t)
         return k + 1
 
+    def true_poses(self, k: int, t: float) -> np.ndarray | None:
+        """The people's true poses ``(P, 17, 3)`` at step ``k``, computed a perception period at a time (one
+        ``guided_poses`` call per person) and again when a script changed."""
+        if not self.people:
+            return None
+        versions = tuple(p.version for p in self.people)
+        blk = self._block
+        if blk is None or blk[1] != versions or not blk[0] <= k < blk[0] + len(blk[2]):
+            n = max(1, int(round(1.0 / (self.perception_hz * self.dt))))
+            ts = t + self.dt * np.arange(n)
+            blk = self._block = (k, versions, np.stack([p.poses_at(ts) for p in self.people], axis=1))
+        return blk[2][k - blk[0]].astype(np.float64)
+
     def perceive(self, t: float) -> dict | None:
-        """At ``perception_hz``: the true poses (for the metrics) and what the robot perceives; the hook's tick."""
+        """At ``perception_hz``: what the robot perceives (truth + noise, or the hook's frame), minus the dropped
+        people, into the obstacle memory; the hook's tick."""
         if not (self.people and t >= self.next_percept - 1e-9):
             return None
-        tick = None
-        self.truth = np.stack([p.poses(t) for p in self.people]).astype(np.float64)
-        self.perceived = self.truth + self.rng.normal(0.0, self.perception_noise_m, self.truth.shape)
+        self.next_percept = t + 1.0 / self.perception_hz
+        tick, stamp = None, t
+        joints = self.truth + self.rng.normal(0.0, self.perception_noise_m, self.truth.shape)
+        ids, ops = np.arange(len(self.people)), np.array([p.role == "operator" for p in self.people])
         if self.perception is not None:  # the hook replaces truth + noise (the noise drawn all the same)
             pc = self.perception(t, self.truth)
-            self.perceived = np.asarray(pc.joints, dtype=np.float64)
-            if not self.safety:  # only the non-operators it identified are obstacles
-                self.perceived = self.perceived[~np.asarray(pc.operators, dtype=bool)]
+            if pc is None:  # no new frame: the memory ages
+                return {"t": t, "registration": False, "frame": False}
+            joints, ops = np.asarray(pc.joints, dtype=np.float64), np.asarray(pc.operators, dtype=bool)
+            ids = np.arange(len(joints)) if pc.ids is None else np.asarray(pc.ids)
+            stamp = t if pc.stamp is None else float(pc.stamp)
             tick = {"t": t, "registration": False, **pc.timings}
-        elif self.obstacle_rows is not None:  # in collaboration the operators are partners, not obstacles
-            self.perceived = self.perceived[self.obstacle_rows]
-        self.next_percept = t + 1.0 / self.perception_hz
+        keep = self._kept_rows(t, joints)
+        if not self.safety:  # collaboration: only the non-operators are obstacles (the hook's, else the script's)
+            keep &= ~ops
+        self.perceived, self.perceived_ids = joints[keep], ids[keep]
+        if self.guard:
+            self.memory.update(stamp, self.perceived, self.perceived_ids)
         return tick
+
+    def _kept_rows(self, t: float, joints: np.ndarray) -> np.ndarray:
+        """The perceived rows not dropped: with ``dropout_s`` a person coming within ``dropout_near_m`` of the tool
+        vanishes from perception for ``dropout_s`` (its nearest perceived row, within 0.5 m mean joint distance)."""
+        keep = np.ones(len(joints), bool)
+        if self.dropout_s <= 0 or not len(joints):
+            return keep
+        ee = self.robot.ee
+        centres = np.nanmean(joints, axis=1) if np.isfinite(joints).any() else np.full((len(joints), 3), np.nan)
+        for i in range(len(self.people)):
+            d = _min_dist(ee, self.truth[i])
+            if self.drop_armed[i] and d < self.dropout_near_m:
+                self.drop_until[i], self.drop_armed[i] = t + self.dropout_s, False
+            elif d > self.dropout_near_m + 0.15:
+                self.drop_armed[i] = True
+            if t < self.drop_until[i]:
+                gap = np.linalg.norm(centres - self.truth[i].mean(axis=0), axis=1)
+                gap = np.where(np.isfinite(gap), gap, np.inf)
+                if gap.min() < 0.5:
+                    keep[int(np.argmin(gap))] = False
+        return keep
+
+    def step_in(self, t: float) -> None:
+        """``safety_step_in``: the person darts a hand into the path 0.15 m ahead of the moving tool (0.45 s),
+        holds it there, withdraws, and waits 2-5 s."""
+        h = self.people[0]
+        if t < self.next_step_in or h.free_at > t or not self.robot.moving():
+            return
+        v = jacobian(self.robot.q)[:3] @ self.robot.qdot  # the tool's velocity
+        aim = self.robot.ee + 0.15 * v / max(float(np.linalg.norm(v)), 1e-9)
+        lo, hi = h.reach_points.min(axis=0), h.reach_points.max(axis=0)
+        aim = np.clip(aim, lo, hi)
+        back = h.hold(h.schedule(t, aim, 0.45), self.rng.uniform(1.0, 2.0))
+        self.next_step_in = h.schedule(back, h.rest, 0.8) + self.rng.uniform(2.0, 5.0)
 
     def intrude(self, t: float) -> None:
         """A non-operator reaches into the workspace now and then."""
@@ -397,6 +589,8 @@ class _Trial:
         if at or t - self.traj_start > self.timeout_s:
             self.safe += int(at and self.traj_min >= self.contact_m)
             self.timeouts += int(not at)
+            if at:
+                self.traj_times.append(t - self.traj_start)
             self.contacts += int(self.traj_min < self.contact_m)
             self.closest = min(self.closest, self.traj_min)
             self.trajectories += 1
@@ -446,28 +640,44 @@ class _Trial:
             self.presenter = self.ops[self.delivered % len(self.ops)]
             self.phase, self.ready_at, self.goal = "wait_object", self._publish(self.presenter, t), None
 
-    def control(self, k: int, ee: np.ndarray, waiting: bool, tick: dict | None) -> None:
-        """The robot's step toward the goal (or holding still); on a perception tick its time and the end-to-end
-        latency."""
+    def control(self, k: int, t: float, ee: np.ndarray, waiting: bool, tick: dict | None) -> None:
+        """The robot's step toward the goal (or holding still), with the guarded obstacles, or a protective stop
+        when perception is stale; on a perception tick its time and the end-to-end latency."""
         idle = waiting or self.goal is None
-        if tick is None:
-            self.robot.step(ee if idle else self.goal, self.perceived)
-        else:  # frame -> people (the hook's total) -> robot command (this step)
-            c0 = time.perf_counter()
-            self.robot.step(ee if idle else self.goal, self.perceived)
+        obstacles = self.memory.obstacles(t) if self.guard else self.perceived
+        stop = self.guard and bool(self.people) and self.memory.stale(t)
+        c0 = time.perf_counter()
+        self.robot.step(ee if idle else self.goal, obstacles, stop=stop)
+        if tick is not None:  # frame -> people (the hook's total) -> robot command (this step)
             tick["control_ms"] = 1e3 * (time.perf_counter() - c0)
             tick["latency_ms"] = tick.get("total", 0.0) + tick["control_ms"]
             self.ticks.append(tick)
         self.r_active[k], self.r_wait[k] = not idle, idle
+        self.ee_log[k], self.n_control = self.robot.ee, k + 1
+        self.ref_gap[k] = float(np.linalg.norm(self.ee_log[k] - fk(self.robot.q_ref_raw)[:3, 3]))
+
+    def exchanging(self) -> HandScript | None:
+        """The operator the robot exchanges an object with now (hand-over, taking the held object), if any."""
+        if self.task == "operator_nonoperator" and self.phase == "wait_take":
+            return self.ops[0]
+        if self.task == "multi_operator" and self.phase in ("wait_object", "to_object"):
+            return self.presenter
+        return None
 
     def record_activity(self, k: int, t: float) -> None:
-        """Who is active at step ``k`` (after the robot's step) and whether a non-operator interferes."""
+        """Who is active at step ``k`` (after the robot's step), whether a non-operator interferes, and the safety
+        monitor's step over the guarded people (everyone but an operator exchanging an object, for 2 s after)."""
         ee = self.robot.ee
         for i, p in enumerate(self.people):
             inside = _min_dist(ee, self.truth[i]) < self.tau_d
             # an operator is active while working on the task; a non-operator only while interfering (§5.6.4)
             self.h_active[k, i] = (p.busy(t) or inside) if p.role == "operator" else (inside and self.r_active[k])
             self.interf[k] |= p.role == "nonoperator" and inside and self.r_active[k]
+        if self.people:
+            ex = self.exchanging()
+            if ex is not None:
+                self.exchange_until[self.people.index(ex)] = t + 2.0
+            self.monitor.update(self.truth, t > self.exchange_until, self.robot.q)
 
     def metrics(self, n: int) -> dict:
         """The trial's metrics over its first ``n`` steps (module docstring)."""
@@ -475,13 +685,28 @@ class _Trial:
         metrics: dict = {"duration_s": n * dt}
         if self.safety:
             metrics.update(safety_rate=self.safe / max(self.trajectories, 1), trajectories=self.trajectories,
-                           timeouts=self.timeouts, contacts=self.contacts, closest_m=self.closest)
+                           timeouts=self.timeouts, contacts_5cm=self.contacts, closest_m=self.closest,
+                           traj_s_mean=float(np.mean(self.traj_times)) if self.traj_times else None)
         else:
             ha = self.h_active[:n]
             metrics.update(effectiveness=self.delivered / self.n_blocks, efficiency_s=n * dt,
                            h_idle=float(1.0 - ha.mean()), r_idle=float(self.r_wait[:n].mean()),
                            c_act=float((self.r_active[:n] & ha.any(axis=1)).mean()),
                            i_del=float(self.interf[:n].mean()))
-        metrics.update(solve_ms_mean=1e3 * robot.solve_s / max(robot.n_steps, 1),
-                       unreachable_steps=robot.n_unreachable, not_converged_steps=robot.n_not_converged)
+        metrics.update(self.monitor.metrics())
+        c = self.n_control  # the last step may end the trial before the robot's step
+        metrics.update(_smoothness(self.ee_log[:c], self.ref_gap[:c], self.r_active[:c], dt))
+        metrics.update(solve_ms_mean=1e3 * robot.solve_s / max(robot.n_steps - robot.n_stopped, 1),
+                       unreachable_steps=robot.n_unreachable, not_converged_steps=robot.n_not_converged,
+                       stopped_steps=robot.n_stopped)
         return metrics
+
+
+def _smoothness(ee: np.ndarray, ref_gap: np.ndarray, active: np.ndarray, dt: float) -> dict:
+    """``jerk_rms``: RMS of the tool's jerk (third finite difference of its positions / dt^3, m/s^3) over the
+    trial; ``ref_gap_rms_m``: RMS over the robot's active steps of the distance from the tool to where the IK's
+    (unfiltered) joint reference puts it — the lag of the filter + MPC behind the chain's own reference."""
+    jerk = np.diff(ee, n=3, axis=0) / dt**3 if len(ee) > 3 else np.zeros((1, 3))
+    gap = ref_gap[active] if active.any() else np.zeros(1)
+    return {"jerk_rms": float(np.sqrt(np.mean(np.sum(jerk**2, axis=1)))),
+            "ref_gap_rms_m": float(np.sqrt(np.mean(gap**2)))}

@@ -66,8 +66,8 @@ SCENE_FROM_BASE = RigidTransform(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0
 WALL_BASE_X = 4.0
 CAMERA_EYE = (-1.5, 0.0, 0.5)  # robot_base: 1.5 m behind the robot, 1.3 m above the floor
 CAMERA_TARGET = (1.2, 0.0, 0.1)  # the people's chests across the table
-_OPERATORS = {"safety_static": 0, "safety_dynamic": 0, "autonomous": 0, "operator_nonoperator": 1,
-              "multi_operator": 2}
+_OPERATORS = {"safety_static": 0, "safety_dynamic": 0, "safety_step_in": 0, "safety_crossing": 0, "autonomous": 0,
+              "operator_nonoperator": 1, "multi_operator": 2}
 _NECK = 0  # PANOPTIC15's root joint (Algorithm 1)
 _STAGES = ("render", "cnn", "association", "action", "tracker", "total", "control_ms", "latency_ms")
 
@@ -152,7 +152,7 @@ class ChainPerception:
         if self.n % self.keep_every == 0 or (reg and not any(f["registration"] for f in self.keep)):
             self.keep.append({"t": t, "registration": reg, "depth": r["depth"], "result": res})
         self.n += 1
-        return Percept(joints, res.operators, {"render": render_ms, **res.timings})
+        return Percept(joints, res.operators, {"render": render_ms, **res.timings}, ids=np.asarray(res.ids), stamp=t)
 
 
 # ------------------------------------------------------------------------------------------ building
@@ -236,8 +236,9 @@ def _stats(ticks: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-_TASK_KEYS = {"safety": ("safety_rate", "trajectories", "contacts", "timeouts", "closest_m"),
-              "collab": ("effectiveness", "efficiency_s", "h_idle", "r_idle", "c_act", "i_del")}
+_SEPARATION_KEYS = ("sep_min_m", "contacts", "psd_measured_s", "v_near_max_mps")
+_TASK_KEYS = {"safety": ("safety_rate", "trajectories", "contacts_5cm", "timeouts", "closest_m", *_SEPARATION_KEYS),
+              "collab": ("effectiveness", "efficiency_s", "h_idle", "r_idle", "c_act", "i_del", *_SEPARATION_KEYS)}
 
 
 def _figures(out: Path, stats: pd.DataFrame, hook: ChainPerception, oracle: bool) -> list[Path]:
@@ -400,11 +401,12 @@ def _results_table(df: pd.DataFrame, task: str) -> pd.DataFrame:
     num = [c for c in cols if c != "perception"]
     table = df[cols].groupby("perception", sort=False)[num].mean().reset_index()
     table.insert(1, "seeds", len(df) // 2)
-    for c in ("trajectories", "contacts", "timeouts", "id_switches"):
+    for c in ("trajectories", "contacts_5cm", "contacts", "timeouts", "id_switches"):
         if c in df:
             table[c] = df.groupby("perception", sort=False)[c].sum(min_count=1).to_numpy()
-    if "closest_m" in df:
-        table["closest_m"] = df.groupby("perception", sort=False)["closest_m"].min().to_numpy()
+    for c in ("closest_m", "sep_min_m"):
+        if c in df:
+            table[c] = df.groupby("perception", sort=False)[c].min().to_numpy()
     return table
 
 
