@@ -32,6 +32,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "qtc": ("qtc", "time of 10,000-step QTC_B / QTC_C / QTC_BC chains -> experiments/qtc/"),
     "pose3d-reevaluate": ("pose3d_reevaluate", "re-evaluate a finished hriml-train task=pose3d run in place"),
     "synthetic-stats": ("synthetic_stats", "statistics of the synthetic motion generator -> data/synthetic/"),
+    "pose3d-association": ("pose3d_association", "seed 002 Algorithm 1: depth priority vs PAF order on ground-truth "
+                                                  "and CNN maps -> experiments/pose3d/"),
     "onnx-speed": ("onnx_speed", "the chosen forecaster on ORT, a graph per idea of issue 16 -> experiments/runtime/"),
 }
 

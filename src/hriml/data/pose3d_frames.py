@@ -46,12 +46,13 @@ class SceneFrames(Dataset):
 
     Scene ``i`` has ``people[i % len(people)]`` people and scene seed ``seed + offset + i``; its frames are
     ``frames_per_scene`` frames at ``fps`` (one every ``1 / fps`` s). ``channels``: ``depth`` (metres) and/or
-    ``thermal``. ``frames[k]`` also keeps the ground truth (``joints_2d``, ``joints_3d``, ``visible``).
+    ``thermal``. ``frames[k]`` also keeps the ground truth (``joints_2d``, ``joints_3d``, ``visible``) and,
+    with ``keep_person_id``, the rendered ``person_id (H, W)`` buffer.
     """
 
     def __init__(self, n_scenes: int, frames_per_scene: int = 8, fps: float = 2.0, people=(1, 2, 3, 4),
                  seed: int = 0, split: str = "train", channels=("depth", "thermal"), camera: SceneCamera | None = None,
-                 progress: bool = False, t_pose_share: float = 0.0):
+                 progress: bool = False, t_pose_share: float = 0.0, keep_person_id: bool = False):
         if n_scenes < 1 or frames_per_scene < 1:
             raise ValueError(f"SceneFrames: n_scenes and frames_per_scene must be >= 1, got {n_scenes}, "
                              f"{frames_per_scene}")
@@ -81,6 +82,8 @@ class SceneFrames(Dataset):
                 self.images.append(np.stack([r[c] for c in self.channels]).astype(np.float16))
                 self.frames.append({"scene": i, "frame": k, "n_people": n, "joints_2d": r["joints_2d"],
                                     "joints_3d": r["joints_3d"], "visible": r["visible"]})
+                if keep_person_id:  # who is seen at each pixel: which person hides a hidden joint
+                    self.frames[-1]["person_id"] = r["person_id"]
             if progress and (i + 1) % max(1, n_scenes // 5) == 0:
                 log.info("rendering %s scenes: %d / %d (%.0f s)", split, i + 1, n_scenes, time.perf_counter() - t0)
 
