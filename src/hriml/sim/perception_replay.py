@@ -55,7 +55,7 @@ from hriml.skeleton import convert_layout
 from hriml.tables import new_figure, save_figure, write_table
 
 __all__ = ["SCENE_FROM_BASE", "WALL_BASE_X", "multihuman_camera", "render_people", "ChainPerception",
-           "build_chain", "perception_replay", "SCENARIO_KEYS"]
+           "build_chain", "perception_replay", "SCENARIO_KEYS", "TASK_OPERATORS"]
 
 log = logging.getLogger("hriml.replay")
 
@@ -68,6 +68,7 @@ CAMERA_EYE = (-1.5, 0.0, 0.5)  # robot_base: 1.5 m behind the robot, 1.3 m above
 CAMERA_TARGET = (1.2, 0.0, 0.1)  # the people's chests across the table
 _OPERATORS = {"safety_static": 0, "safety_dynamic": 0, "safety_step_in": 0, "safety_crossing": 0, "autonomous": 0,
               "operator_nonoperator": 1, "multi_operator": 2}
+TASK_OPERATORS = _OPERATORS  #: the scripted operators of each task (the chain's preset operator count)
 _NECK = 0  # PANOPTIC15's root joint (Algorithm 1)
 _STAGES = ("render", "cnn", "association", "action", "tracker", "total", "control_ms", "latency_ms")
 
