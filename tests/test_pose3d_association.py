@@ -11,12 +11,23 @@ import pandas as pd
 import pytest
 
 from hriml.bench import pose3d_association as pa
+from hriml.data.pose3d_targets import encode_targets
+from hriml.data.scenes import make_scene_sequence, render
 from hriml.models.pose3d import limbs_of
-from hriml.perception.pose3d_inference import ASSOCIATION_PRESETS, associate, association_options, find_peaks
+from hriml.perception.pose3d_inference import (
+    ASSOCIATION_PRESETS,
+    _chain,
+    associate,
+    association_options,
+    find_peaks,
+    paf_samples,
+)
+from hriml.skeleton import get_layout
 
 H, W, S = 32, 64, 8  # map size and stride
 K = np.array([[200.0, 0, 255.5], [0, 200.0, 127.5], [0, 0, 1]])
 NECK, NOSE, L_SHOULDER, L_ELBOW = 0, 1, 3, 4
+_LAYOUT = get_layout("PANOPTIC15")
 
 
 def _img(m):  # map pixel -> image pixel
@@ -154,9 +165,57 @@ def test_occluders_counts_who_hides_each_hidden_joint():
 def test_bench_on_ground_truth_maps_recovers_unoccluded_people(tmp_path):
     assert pa.main(["--seeds", "0", "--scenes", "1", "--out", str(tmp_path)]) == 0
     for stem in ("association_gt_maps", "association_gt_errors", "association_gt_lost_joints", "association_occluders",
-                 "association_hidden_drawn", "association_peaks_readout"):
+                 "association_hidden_drawn", "association_sweep",
+                 "association_order_gap"):
         assert (tmp_path / f"{stem}.csv").is_file() and (tmp_path / f"{stem}.md").is_file()
     t = pd.read_csv(tmp_path / "association_gt_maps.csv")
     one = t[t["occlusion"] == "all"]  # scene 0 has one person: nobody else to confuse the decoding with
     assert len(one) == len(pa.VARIANTS) and (one["detected_pct"] == 100).all()
     assert (one["mpjpe_mm"] < 5.0).all()  # decoding the targets of one person: near exact
+
+
+def _person_major(hm, pf, lm, K, stride=8, alpha_d=0.3, paf_min=0.05, min_frac=0.8):
+    """Algorithm 1 read literally: person by person in priority order (line 1, 6), each taking down the chain
+    (lines 7-11) the free peak of its best valid PAF link; returns each person's 2D joints, near to far."""
+    peaks = find_peaks(hm, alpha_d, stride)
+    bones = [(p, c) for c, p in _LAYOUT.bones]
+    def z_at(x, y):  # the neck's depth at the root pixel (line 4)
+        return lm[3 * NECK + 2, int(round((y + 0.5) / stride - 0.5)), int(round((x + 0.5) / stride - 0.5))]
+
+    roots = sorted(((z_at(x, y), (x, y)) for x, y, _ in peaks[NECK]), key=lambda t: t[0])  # line 6
+    taken = [np.zeros(len(pk), bool) for pk in peaks]
+    out = []
+    for _z, root in roots:
+        j2 = np.full((15, 2), np.nan)
+        j2[NECK] = root
+        for p, c in _chain("PANOPTIC15"):
+            if np.isnan(j2[p, 0]) or not len(peaks[c]):
+                continue
+            li = bones.index((p, c))
+            V, d = paf_samples(pf[2 * li:2 * li + 2], j2[p][None], peaks[c][:, :2], stride)
+            S = V.mean(-1)[0] + np.minimum(0.5 * hm.shape[1] * stride / np.maximum(d[0], 1e-9) - 1, 0)
+            ok = (S > paf_min) & (d[0] > 1e-9) & ((V[0] > paf_min).mean(-1) >= min_frac) & ~taken[c]
+            if ok.any():
+                k = int(np.flatnonzero(ok)[np.argmax(S[ok])])
+                taken[c][k] = True
+                j2[c] = peaks[c][k, :2]
+        out.append(j2)
+    return out
+
+
+def test_the_seed_preset_equals_algorithm_1_read_person_by_person():
+    """The code runs limb by limb over all people; Algorithm 1 reads person by person. Each joint type has one
+    parent limb, so a nearer person has chosen every joint before a farther one: both give the same people."""
+    rng = np.random.default_rng(3)
+    for seed in range(3):
+        sc = make_scene_sequence(4, 1.0, fps=10, seed=40 + seed)
+        r = render(sc, 0)
+        t = encode_targets(r["joints_2d"], r["joints_3d"], r["visible"], limbs_of(), (32, 57))
+        for noise in (0.0, 0.3):  # the noisy maps give links that compete
+            hm = t["heatmaps"] + noise * rng.random(t["heatmaps"].shape)
+            pf = t["pafs"] + noise * rng.standard_normal(t["pafs"].shape)
+            got = [p.joints_2d for p in associate(hm, pf, t["locmaps"], sc.camera.intrinsics.K)]
+            want = _person_major(hm, pf, t["locmaps"], sc.camera.intrinsics.K)
+            assert len(got) == len(want) > 0
+            for a, b in zip(got, want):
+                np.testing.assert_array_equal(a, b)

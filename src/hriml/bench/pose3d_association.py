@@ -48,10 +48,12 @@ VARIANTS: dict[str, dict] = {
     "paf_guided (PAF + location-map gate)": association_options("paf_guided"),
     "seed_guided + bridges 48 px": {**association_options("seed_guided"), "bridge_px": 48.0},
 }
-SWEEP: dict[str, dict] = {  # peaks and read-out, on the seed's order
+SWEEP: dict[str, dict] = {  # peaks, read-out and the gate's tolerance, on the seed's order
     "nms 3 (default)": {}, "nms 5": {"nms": 5}, "alpha_d 0.1": {"alpha_d": 0.1}, "alpha_d 0.5": {"alpha_d": 0.5},
-    "read-out 3x3 median": {"readout": 3},
+    "read-out 3x3 median": {"readout": 3}, "gate 0.15 m": {"guide_m": 0.15}, "gate 0.5 m": {"guide_m": 0.5},
+    "gate 1.0 m": {"guide_m": 1.0},
 }
+_GT_SWEEP = {k: v for k, v in SWEEP.items() if "readout" not in v}  # ground-truth maps are zero off the joints
 _OK_PX = 6.0  # a linked joint within this many pixels of its true 2D position is at its own peak
 _PEOPLE = get_layout("PANOPTIC15")
 
@@ -61,12 +63,13 @@ def test_frames(seed: int, n_scenes: int) -> SceneFrames:
     return SceneFrames(n_scenes, split="test", seed=1000 * int(seed), keep_person_id=True)
 
 
-def gt_maps(ds: SceneFrames, draw_hidden: bool = False) -> list[dict]:
-    """The training targets of every frame; ``draw_hidden``: every joint inside the image drawn, hidden or not."""
+def gt_maps(ds: SceneFrames, draw_hidden: bool = False, loc_radius: int = 1) -> list[dict]:
+    """The training targets of every frame; ``draw_hidden``: every joint inside the image drawn, hidden or not;
+    ``loc_radius``: the location maps written this many map pixels around each joint (training: 1)."""
     out = []
     for f in ds.frames:
         vis = np.isfinite(f["joints_2d"]).all(-1) if draw_hidden else f["visible"]
-        out.append(encode_targets(f["joints_2d"], f["joints_3d"], vis, pose_limbs(), ds.map_hw))
+        out.append(encode_targets(f["joints_2d"], f["joints_3d"], vis, pose_limbs(), ds.map_hw, loc_radius=loc_radius))
     return out
 
 
@@ -213,7 +216,7 @@ _PAIR = {k: VARIANTS[k] for k in list(VARIANTS)[:2]}  # the seed's order and Ope
 def _study(ds: SceneFrames, seed: int, ckpt: Path | None) -> dict[str, pd.DataFrame]:
     """All record sets of one scene seed (ground truth, drawn-hidden targets, sweep; the CNN's with ``ckpt``)."""
     gt = gt_maps(ds)
-    out = {"gt": person_records(gt, ds, VARIANTS), "gt_sweep": person_records(gt, ds, SWEEP),
+    out = {"gt": person_records(gt, ds, VARIANTS), "gt_sweep": person_records(gt, ds, _GT_SWEEP),
            "gt_hidden_drawn": person_records(gt_maps(ds, draw_hidden=True), ds, _PAIR),
            "lost": pd.concat([lost_joint_causes(gt, ds, kw).assign(variant=v) for v, kw in list(VARIANTS.items())[:3]]),
            "occluders": occluders(ds)}
@@ -221,20 +224,51 @@ def _study(ds: SceneFrames, seed: int, ckpt: Path | None) -> dict[str, pd.DataFr
         cnn = cnn_maps(ckpt, ds)
         out["cnn"] = person_records(cnn, ds, VARIANTS)
         out["cnn_sweep"] = person_records(cnn, ds, SWEEP)
-        out["cnn_swaps"] = pd.concat([person_records(_swapped(cnn, gt, k), ds, _PAIR).assign(swap=f"ground-truth {k}")
-                                      for k in ("heatmaps", "pafs", "locmaps")])
+        wide = gt_maps(ds, loc_radius=3)  # ideal location maps that a peak one or two pixels off still reads
+        out["cnn_swaps"] = pd.concat([person_records(_swapped(cnn, src, k), ds, _PAIR).assign(swap=f"ground-truth {k}")
+                                      for k, src in (("heatmaps", gt), ("pafs", gt), ("locmaps", wide))])
     return {k: v.assign(seed=seed) for k, v in out.items()}
 
 
-def _gap(rec: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """MPJPE of the seed's order and of OpenPose's per seed, and ``paf - seed`` (positive: the seed's is better)."""
+def _pooled_gain(sums: np.ndarray, cnts: np.ndarray, w: np.ndarray) -> float:
+    """MPJPE(paf) - MPJPE(seed) over scenes weighted ``w`` (``sums``, ``cnts``: per scene, the two orders)."""
+    return float((w @ sums[:, 1]) / (w @ cnts[:, 1]) - (w @ sums[:, 0]) / (w @ cnts[:, 0]))
+
+
+def _gap_row(g: pd.DataFrame, names: list[str], n_boot: int) -> dict:
+    t = g.groupby(["seed", "scene", "variant"])["mpjpe_mm"].agg(["sum", "count"]).unstack("variant").dropna()
+    sums, cnts = t["sum"][names].to_numpy(), t["count"][names].to_numpy()
+    rng = np.random.default_rng(0)
+    boots = [_pooled_gain(sums, cnts, np.bincount(rng.integers(0, len(t), len(t)), minlength=len(t)))
+             for _ in range(n_boot)]
+    row = {"people_matched": len(g) // 2, "mpjpe_seed_order": sums[:, 0].sum() / cnts[:, 0].sum(),
+           "mpjpe_paf_order": sums[:, 1].sum() / cnts[:, 1].sum(), "gain_mm": _pooled_gain(sums, cnts, np.ones(len(t))),
+           "gain_lo90": np.percentile(boots, 5), "gain_hi90": np.percentile(boots, 95)}
+    for sd, gs in g.groupby("seed"):
+        mm = gs.groupby("variant")["mpjpe_mm"].mean()
+        row[f"gain_seed{sd}"] = mm.get(names[1], np.nan) - mm.get(names[0], np.nan)
+    return row
+
+
+def _gap(rec: pd.DataFrame, by: list[str], n_boot: int = 1000) -> pd.DataFrame:
+    """The seed's order against OpenPose's: MPJPE of each (pooled over seeds), ``gain_mm = paf - seed``
+    (positive: the seed's order is better), the gain per seed, and a 90 % interval of the pooled gain from a
+    bootstrap over scenes (seed, scene), both orders resampled together (paired)."""
     names = list(_PAIR)
-    m = (rec[rec["matched"]].groupby([*by, "seed", "variant"])["mpjpe_mm"].mean().unstack("variant")[names]
-         .rename(columns=dict(zip(names, ("mpjpe_seed_order", "mpjpe_paf_order")))))
-    m["gain_mm"] = m["mpjpe_paf_order"] - m["mpjpe_seed_order"]
-    g = m.groupby(by).agg(["mean", "std"])
-    g.columns = [f"{a}_{b}".replace("_mean", "").replace("_std", "_sd") for a, b in g.columns]
-    return g.reset_index()
+    m = rec[rec["matched"] & rec["variant"].isin(names)]
+    if "occlusion" in by:
+        m = pd.concat([m, m.assign(occlusion="all")])
+    rows = []
+    for key, g in m.groupby(by, sort=False):
+        rows.append({**dict(zip(by, key if isinstance(key, tuple) else (key,))), **_gap_row(g, names, n_boot)})
+    out = pd.DataFrame(rows)
+    order = {b: i for i, b in enumerate([*OCCLUSION_BINS, "all"])}
+    return out.sort_values(by, key=lambda c: c.map(order if c.name == "occlusion" else
+                                                   {v: i for i, v in enumerate(dict.fromkeys(c))}))
+
+
+_GAP_SOURCES = {"gt": "ground-truth maps", "gt_hidden_drawn": "ground-truth maps, hidden joints drawn",
+                "cnn": "CNN"}
 
 
 def _write(res: dict[str, pd.DataFrame], out: Path, notes: list[str]) -> None:
@@ -252,9 +286,15 @@ def _write(res: dict[str, pd.DataFrame], out: Path, notes: list[str]) -> None:
                 "Occlusion rendering: who hides the hidden joints; how occluded the nearest person is", notes, ".1f")
     write_table(by_occlusion(res["gt_hidden_drawn"]), out, "association_hidden_drawn",
                 "The two orders on targets that draw hidden joints too (heatmaps, PAFs, location maps)", notes, ".1f")
+    gaps = [_gap(res[k], ["occlusion"]).assign(maps=name) for k, name in _GAP_SOURCES.items() if k in res]
+    if "cnn_swaps" in res:
+        gaps += [_gap(g, ["occlusion"]).assign(maps=f"CNN, {sw}") for sw, g in res["cnn_swaps"].groupby("swap")]
+    write_table(pd.concat(gaps), out, "association_order_gap", "Depth priority (seed) vs PAF order: paired MPJPE "
+                "(mm) by occlusion; gain = PAF - seed (positive: the seed's order is better)", notes, ".1f")
     sweep = {"gt": res["gt_sweep"], **({"cnn": res["cnn_sweep"]} if "cnn_sweep" in res else {})}
-    write_table(pd.concat([by_occlusion(r).assign(maps=k) for k, r in sweep.items()]), out,
-                "association_peaks_readout", "Peak search and read-out window (the seed's order)", notes, ".1f")
+    write_table(pd.concat([by_occlusion(r).assign(maps=k) for k, r in sweep.items()]), out, "association_sweep",
+                "Peak window, threshold, read-out window and gate tolerance (the seed's order; the 3x3 read-out "
+                "only on the CNN's maps: the targets are zero off the joints)", notes, ".1f")
     if "cnn" in res:
         write_table(by_occlusion(res["cnn"]), out, "association_cnn",
                     "Association on the trained CNN's maps: MPJPE (mm) by occlusion level", notes, ".1f")

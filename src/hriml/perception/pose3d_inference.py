@@ -15,12 +15,22 @@ MHRI seed (``../shared/seeds/002_4aff0bbf65384545.txt`` §3.3.3, Algorithm 1, Eq
    ``PAF . u > paf_min``, and the integral with the length prior ``min(0.5 H / |d| - 1, 0)`` (``H`` the image
    height, ``|d|`` the segment's length in pixels) stays above ``paf_min`` — without them a hidden limb of one
    person links to a far peak of another.
+4b. **Location-map guidance** (an option, not in the seed: ``guide_m``; presets ``seed_guided``,
+   ``paf_guided``). Every link to a peak must agree with the person's own location maps: the joint's 3D
+   position read at the peak lies within ``guide_m`` metres of where the person's base pose (or its limb's
+   read-out) puts it, so a peak whose maps belong to someone else is refused. With ``bridge_px`` a joint that
+   no PAF link reached (a hidden parent breaks the chain) may still take a free peak within ``bridge_px``
+   pixels of its expected image position that passes the same test (after every PAF link of the limb).
+   On ground-truth maps this removes nearly all wrong links (``experiments/pose3d/README.md``).
 5. **Redundancy.** The base pose is read from all location maps at the root pixel (the whole body is
    written there, :mod:`hriml.data.pose3d_targets`); each limb (arm, leg) is then re-read at its first
    detected joint from the root (the limb's joints are written there); other detected joints are read at
    their own pixel. A joint that was not detected keeps the value read for it at the root or limb pixel.
 6. **Eq. 7**: a detected joint's 3D position is re-projected from its 2D pixel and its depth,
    ``[X, Y, Z] = Z K^-1 [x, y, 1]``.
+
+Options beyond Algorithm 1: the peak window ``nms`` and the read-out window ``readout`` (a window median).
+Named settings: :data:`ASSOCIATION_PRESETS` (``seed`` = Algorithm 1 as written, the default).
 
 Returns a list of people (near to far) with 2D joints and confidences, 3D joints (camera frame, metres)
 and which joints were detected. A frame without a neck above ``alpha_d`` gives an empty list.
