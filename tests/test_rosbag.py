@@ -43,6 +43,7 @@ from hriml.perception.people_tracker import PeopleTracker
 from hriml.runtime.lineup import build_predictors
 from hriml.sensing.people_detectors import LegDetector, UpperBodyDetector, detect, merge_streams
 from hriml.sim.record import TOPICS, replay_messages, tracks_message, write_mcap
+from hriml.sim.recorded import read_recording
 from hriml.sim.scenarios import DangerZone, HandFollowing
 from hriml.skeleton import get_layout
 from test_predictor import tiny_checkpoint
@@ -333,6 +334,46 @@ def test_hriml_replay_records_the_loop_it_ran(tmp_path):
     assert counts[TOPICS["sensed"]] == rows["n_frames"].iloc[0]
     for name in BASELINES:
         assert counts[TOPICS["ee_target"].format(p=name)] == rows.set_index("predictor").loc[name, "n_ticks"]
+    again = tmp_path / "again"  # the recording, run again by the app: the same table
+    replay(_compose("replay", ["scenario.duration_s=4", "mlflow=false", "figures=false", f"from_recording={rec}",
+                               f"out_dir={again}"]))
+    pd.testing.assert_frame_equal(pd.read_csv(again / "results.csv"), pd.read_csv(run / "results.csv"))
+    assert (again / "results.md").read_text().split("\n#")[0] == (run / "results.md").read_text().split("\n#")[0]
+
+
+@pytest.mark.parametrize("which", ["hand_run", "danger_run"])
+def test_a_recorded_repetition_runs_again_to_the_same_metrics(which, request, tmp_path):
+    scn, records = request.getfixturevalue(which)
+    path = write_mcap(tmp_path / "loop.mcap", replay_messages(records, getattr(scn, "end_effector", None)))
+    truth, obs = read_recording(path, scn.name)
+    original = records[0].trace
+    assert (truth.variant, truth.rep) == (records[0].variant, 0) and truth.info == original["truth"].info
+    np.testing.assert_array_equal(obs.joints, original["sensed"].joints)  # NaN where the rig missed, else exact
+    np.testing.assert_array_equal(obs.confidence, original["sensed"].confidence)
+    np.testing.assert_allclose(obs.arrival_t, original["sensed"].arrival_t, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(truth.poses, original["truth"].poses)
+    again = scn.run_recorded(build_predictors([], BASELINES, scn.layout, scn.fps, 1, 3), truth, obs)
+    first = [r for r in records if (r.variant, r.rep) == (truth.variant, 0)]
+    assert [r.predictor for r in again] == [r.predictor for r in first] == BASELINES
+    for a, b in zip(again, first):
+        numeric = {k: v for k, v in b.metrics.items() if isinstance(v, float)}
+        assert {k: a.metrics[k] for k in numeric} == pytest.approx(numeric, rel=1e-9, abs=1e-9, nan_ok=True)
+        assert a.times.n_ticks == b.times.n_ticks and a.times.n_frames == b.times.n_frames
+
+
+def test_a_recording_of_another_scenario_or_without_its_truth_is_one_error(hand_run, danger_run, tmp_path):
+    path = write_mcap(tmp_path / "loop.mcap", replay_messages(hand_run[1]))
+    with pytest.raises(ValueError, match="recording of scenario 'hand_following', but the configured scenario is "
+                                         "'danger_zone_enter'"):
+        read_recording(path, "danger_zone_enter")
+    bare = write_mcap(tmp_path / "bare.mcap", [m for m in replay_messages(hand_run[1]) if m.topic != TOPICS["motion"]])
+    with pytest.raises(BagError, match="no topic '/hriml/truth/motion'"):
+        read_recording(bare, "hand_following")
+    with pytest.raises(ValueError, match="is not one of this scenario's"):
+        scn = HandFollowing(speeds={"slow": 0.1}, duration_s=4.0, repetitions=1)
+        scn.run_recorded({}, *read_recording(path, "hand_following"))
+    with pytest.raises(FileNotFoundError, match="from_recording=.*no such file"):
+        replay(_compose("replay", [f"from_recording={tmp_path / 'none.mcap'}", f"out_dir={tmp_path / 'o'}"]))
 
 
 # ------------------------------------------------------------------------------------------------- bad input

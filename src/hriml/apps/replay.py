@@ -10,6 +10,7 @@ Examples::
     hriml-replay scenario=multihuman_perception scenario.pose3d_model=<pose3d.onnx>  # perception chain latency
     hriml-replay scenario=passby_online scenario.classifier=<qtc_hmm.npz or .onnx>   # pass-by side, online
     hriml-replay 'models=[...]' record=run.mcap                                  # + the loop as ROS 2 messages
+    hriml-replay 'models=[other.onnx]' from_recording=run.mcap                   # that repetition, other models
 
 ``scenario=multihuman_perception`` (kind ``multihuman_perception``) is handled by
 :func:`hriml.sim.perception_replay.perception_replay`; it ignores ``models``, ``baselines``, ``reference``,
@@ -23,7 +24,9 @@ sensing, prediction and control, and the real-time factor), ``calibration.{csv,m
 thermal-to-depth mapping, pseudo-inverse vs DLT), ``figures/`` and ``config.yaml``; with ``mlflow=true``
 also a run of the MLflow experiment ``hriml-replay``. ``record=<file>.mcap`` (hand following and the danger
 zone) also writes the first repetition's sensed joints, forecasts and robot commands of every predictor as ROS 2
-messages in an MCAP file that Foxglove opens (:mod:`hriml.sim.record`).
+messages in an MCAP file that Foxglove opens (:mod:`hriml.sim.record`); ``from_recording=<that file>`` runs
+the configured predictors over the recorded repetition's frames instead of the simulated rig's, scored against
+its recorded truth (:mod:`hriml.sim.recorded`; the same scenario config, one repetition).
 ``animate=true`` (the same two) writes ``animations/<scenario>_<variant>.gif``: the first repetition moving, from
 above and from the front (:mod:`hriml.sim.replay_animation`).
 """
@@ -46,6 +49,7 @@ from hriml.sim import report
 from hriml.sim.passby_replay import passby_replay
 from hriml.sim.perception_replay import perception_replay
 from hriml.sim.record import replay_messages, write_mcap
+from hriml.sim.recorded import read_recording
 from hriml.sim.replay_animation import write_repetition_gifs
 from hriml.sim.scenarios import SCENARIOS
 from hriml.tables import write_table
@@ -104,8 +108,24 @@ def _record_path(cfg: DictConfig) -> Path | None:
     return Path(str(record)).expanduser()
 
 
+def _recording_path(cfg: DictConfig) -> Path | None:
+    """``from_recording``: the recorded repetition to run again (checked before anything runs), or ``None``."""
+    recording = cfg.get("from_recording")
+    if not recording:
+        return None
+    if cfg.scenario.get("kind") not in SCENARIOS:
+        raise ValueError(f"from_recording={recording}: only the robot tests {sorted(SCENARIOS)} run from a "
+                         f"recording, not scenario kind {cfg.scenario.get('kind')!r}")
+    path = Path(str(recording)).expanduser()
+    if not path.exists():
+        raise FileNotFoundError(f"from_recording={recording}: no such file or folder (a recording of "
+                                "hriml-replay ... record=<file>.mcap)")
+    return path
+
+
 def replay(cfg: DictConfig) -> dict:
     record = _record_path(cfg)
+    recording = _recording_path(cfg)
     if cfg.get("animate") and cfg.scenario.get("kind") not in SCENARIOS:
         raise ValueError(f"animate=true: only the robot tests {sorted(SCENARIOS)} are animated, not scenario kind "
                          f"{cfg.scenario.get('kind')!r}")
@@ -129,11 +149,19 @@ def replay(cfg: DictConfig) -> dict:
     scn.check(predictors)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    reps = cfg.repetitions if cfg.repetitions is not None else scn.repetitions
-    variants = list(cfg.variants) if cfg.variants is not None else None
-    log.info("%s: %s x %d repetitions x predictors %s", scn.name, variants or scn.variants, reps, list(predictors))
-    records = scn.run(predictors, variants=variants, repetitions=reps, trace_reps=reps,
-                      progress=lambda s: log.info(s))
+    if recording:  # a recorded repetition's frames, with these predictors (hriml.sim.recorded)
+        truth, obs = read_recording(recording, scn.name)
+        reps = 1
+        log.info("%s: the recorded %s repetition %d of %s x predictors %s", scn.name, truth.variant, truth.rep,
+                 recording, list(predictors))
+        records = scn.run_recorded(predictors, truth, obs)
+    else:
+        reps = cfg.repetitions if cfg.repetitions is not None else scn.repetitions
+        variants = list(cfg.variants) if cfg.variants is not None else None
+        log.info("%s: %s x %d repetitions x predictors %s", scn.name, variants or scn.variants, reps,
+                 list(predictors))
+        records = scn.run(predictors, variants=variants, repetitions=reps, trace_reps=reps,
+                          progress=lambda s: log.info(s))
     if record:  # the first repetition's loop as ROS 2 messages (Foxglove)
         write_mcap(record, replay_messages(records, getattr(scn, "end_effector", None)))
         log.info("recorded the loop of %s repetition 0 in %s", records[0].variant, record)

@@ -22,6 +22,8 @@ animate: false          # true: animations/<scenario>_<variant>.gif, the first r
 mlflow: true            # log the tables and figures as a run of MLflow experiment "hriml-replay"
 record: null            # an .mcap file: the first repetition's sensed joints, forecasts and robot commands of every
                         # predictor as ROS 2 messages (Foxglove opens it; hriml.sim.record); hand following, danger zone
+from_recording: null    # such an .mcap (or a bag with its topics): run the predictors over its recorded frames and
+                        # truth instead of the simulated rig's (one repetition; hriml.sim.recorded)
 
 hydra:
   run:

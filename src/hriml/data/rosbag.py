@@ -56,11 +56,12 @@ from hriml.data.sequence import MotionSequence
 from hriml.sensing.people_detectors import Detections, merge_streams
 from hriml.skeleton import get_layout
 
-__all__ = ["BagError", "POSE_ARRAY", "POSE_STAMPED", "open_bag", "read_pose_arrays", "read_skeleton",
-           "read_motion", "bag_sequences", "read_detections", "detector_topics"]
+__all__ = ["BagError", "POSE_ARRAY", "POSE_STAMPED", "STRING", "open_bag", "read_pose_arrays", "read_strings",
+           "read_skeleton", "read_motion", "bag_sequences", "read_detections", "detector_topics"]
 
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+STRING = "std_msgs/msg/String"
 STAMPS = ("header", "log")
 BAG_SUFFIXES = (".db3", ".mcap", ".bag")
 _READ_ERRORS = (AnyReaderError, Ros1ReaderError, Ros2ReaderError, SerdeError, AssertionError, EOFError, OSError)
@@ -159,6 +160,14 @@ def read_pose_arrays(path: str | os.PathLike, topic: str, stamps: str = "header"
             t.append(_stamp_ns(msg, t_log, stamps))
             pos.append(_positions(msg))
     return np.asarray(t, dtype=np.int64), pos
+
+
+def read_strings(path: str | os.PathLike, topic: str, key: str = "topic") -> list[tuple[int, str]]:
+    """Every ``std_msgs/msg/String`` of ``topic`` as ``(receive time ns, text)``, in receive order."""
+    with open_bag(path) as reader:
+        where = Path(str(path))
+        conns = _connections(reader, topic, (STRING,), key, where)
+        return [(int(t_log), str(msg.data)) for t_log, msg in _messages(reader, conns, where)]
 
 
 def _joint_slots(layout: str, joint_order: Sequence[str] | None) -> tuple[str, list[int]]:

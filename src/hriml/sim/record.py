@@ -11,6 +11,12 @@ as nanoseconds), frame ``world`` (z up, metres). What :func:`replay_messages` wr
     capture time, logged at its arrival time (capture + the detector's lag): the loop's input.
 ``/hriml/truth/joints`` (``PoseArray``)
     the true joint centres at the capture times.
+``/hriml/truth/motion`` (``PoseArray``)
+    the true motion the loop is scored against, every sample of the simulation's truth (120 Hz).
+``/hriml/meta`` (``std_msgs/msg/String``, one message at the start)
+    JSON: ``scenario``, ``variant``, ``rep``, ``layout`` and what the controller was told (``info``: when the hand
+    starts to move, ...). With the two truth topics it makes the file a repetition that ``hriml-replay
+    from_recording=<file>`` runs again, with any predictors (:mod:`hriml.sim.recorded`).
 ``/hriml/<p>/prediction`` (``PoseArray``)
     per control tick where the stream gave a forecast, the tracked joint ``lead_s`` after the tick (one pose per
     horizon; the loop asks for one), stamped at the tick.
@@ -28,6 +34,7 @@ the target, then renamed: a crash leaves no half file).
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -41,12 +48,14 @@ from rosbags.typesys import Stores, get_typestore
 
 from hriml.files import atomic_path
 
-__all__ = ["Message", "TOPICS", "pose_array", "pose_stamped", "bool_message", "tracks_message", "write_mcap",
-           "replay_messages"]
+__all__ = ["Message", "TOPICS", "pose_array", "pose_stamped", "bool_message", "string_message", "tracks_message",
+           "write_mcap", "replay_messages"]
 
 POSE_ARRAY, POSE_STAMPED, BOOL = "geometry_msgs/msg/PoseArray", "geometry_msgs/msg/PoseStamped", "std_msgs/msg/Bool"
+STRING = "std_msgs/msg/String"
 #: The topics of :func:`replay_messages` (``{p}``: a predictor's name as a ROS name).
-TOPICS = {"sensed": "/hriml/sensed/joints", "truth": "/hriml/truth/joints", "prediction": "/hriml/{p}/prediction",
+TOPICS = {"sensed": "/hriml/sensed/joints", "truth": "/hriml/truth/joints", "motion": "/hriml/truth/motion",
+          "meta": "/hriml/meta", "prediction": "/hriml/{p}/prediction",
           "ee_target": "/hriml/{p}/ee_target", "protective_stop": "/hriml/{p}/protective_stop"}
 
 
@@ -94,6 +103,10 @@ def bool_message(topic: str, t_s: float, value: bool) -> Message:
     return Message(topic, BOOL, _ns(t_s), {"data": bool(value)})
 
 
+def string_message(topic: str, t_s: float, text: str) -> Message:
+    return Message(topic, STRING, _ns(t_s), {"data": str(text)})
+
+
 def tracks_message(topic: str, t_s: float, xy: np.ndarray, vxy: np.ndarray, height_m: float = 0.0,
                    frame: str = "world") -> Message:
     """A people tracker's tracks at ``t_s`` (``xy``, ``vxy`` ``(K, 2)``, in id order, as ``PeopleTracker.arrays()``)
@@ -134,6 +147,15 @@ def _sensed_messages(obs) -> list[Message]:
     return out + [pose_array(TOPICS["truth"], t, j) for t, j in zip(obs.capture_t, obs.truth)]
 
 
+def _truth_messages(record) -> list[Message]:
+    """The repetition's meta message (at its first instant) and its whole true motion."""
+    truth = record.trace["truth"]
+    meta = {"scenario": record.scenario, "variant": truth.variant, "rep": int(truth.rep),
+            "layout": record.trace["sensed"].layout, "info": {k: float(v) for k, v in truth.info.items()}}
+    out = [string_message(TOPICS["meta"], float(truth.t[0]), json.dumps(meta))]
+    return out + [pose_array(TOPICS["motion"], t, j) for t, j in zip(truth.t, truth.poses)]
+
+
 def _stopped(scenario: str, t: np.ndarray, t_react: float) -> np.ndarray:
     """Per tick, whether the robot is stopped (see the module docstring)."""
     reacted = np.isfinite(t_react)
@@ -165,4 +187,5 @@ def replay_messages(records: list, end_effector=None) -> list[Message]:
         raise ValueError("record: no traced repetition to write (the scenario kept no trace)")
     first = (traced[0].variant, traced[0].rep)
     runs = [r for r in traced if (r.variant, r.rep) == first]
-    return _sensed_messages(runs[0].trace["sensed"]) + [m for r in runs for m in _predictor_messages(r, end_effector)]
+    inputs = _sensed_messages(runs[0].trace["sensed"]) + _truth_messages(runs[0])
+    return inputs + [m for r in runs for m in _predictor_messages(r, end_effector)]

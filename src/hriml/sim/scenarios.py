@@ -39,7 +39,7 @@ from hriml.sim.paths import PLANE_DIRECTIONS, approach_path, hand_following_path
 from hriml.sim.zones import RadiusZone, SpeedSeparationZone, ZoneMonitor
 from hriml.skeleton import get_layout
 
-__all__ = ["Scenario", "HandFollowing", "DangerZone", "RunRecord", "make_zone", "check_predictor"]
+__all__ = ["Scenario", "HandFollowing", "DangerZone", "RunRecord", "Truth", "TRUTH_HZ", "make_zone", "check_predictor"]
 
 TRUTH_HZ = 120.0  # rate of the simulated true motion (the UR5 path and the body), as INHARD's capture
 
@@ -59,6 +59,20 @@ class RunRecord:
     def row(self) -> dict:
         return {"scenario": self.scenario, "variant": self.variant, "predictor": self.predictor, "rep": self.rep,
                 **self.metrics, **self.times.as_dict()}
+
+
+@dataclass(frozen=True)
+class Truth:
+    """One repetition's true motion: ``t (T,)`` s and ``poses (T, J, 3)`` world at :data:`TRUTH_HZ`, what the
+    controller is told (``info``: ``t_move``, ...), and the seconds it took to make it and to sense it."""
+
+    variant: str
+    rep: int
+    t: np.ndarray
+    poses: np.ndarray
+    info: dict
+    truth_s: float = 0.0
+    sensing_s: float = 0.0
 
 
 def check_predictor(name: str, p, layout: str, fps: float, lead_s: float, max_age_s: float) -> None:
@@ -194,25 +208,42 @@ class Scenario:
                 t_hi, poses_hi, info = self._truth(variant, body_seed)
                 t1 = time.perf_counter()
                 obs = self.rig.observe(t_hi, poses_hi, seed=sensor_seed)
-                t2 = time.perf_counter()
-                ticks = tick_times(float(t_hi[0]), float(t_hi[-1]), self.control_hz)
-                for name, p in predictors.items():
-                    ref = reference_stream(obs, p, ticks, self.joint, self.lead_s, self.online, self.velocity_frames)
-                    t3 = time.perf_counter()
-                    metrics, trace = self._control(variant, ref, t_hi, poses_hi, info, keep_trace=rep < trace_reps)
-                    t4 = time.perf_counter()
-                    if trace is not None:  # the loop's input and per-tick output, for hriml.sim.record
-                        trace.update(sensed=obs, prediction=ref.position, prediction_ok=ref.ok)
-                    metrics.update(n_fallback_ticks=ref.n_fallback, n_held_ticks=ref.n_held,
-                                   ok_share=float(ref.ok.mean()),
-                                   first_refusal=ref.first_error or "")
-                    times = StageTimes(sim_s=float(t_hi[-1] - t_hi[0]), truth_s=t1 - t0, sensing_s=t2 - t1,
-                                       prediction_s=ref.seconds, control_s=t4 - t3, n_frames=len(obs.capture_t),
-                                       n_ticks=len(ticks))
-                    records.append(RunRecord(self.name, variant, name, rep, metrics, times, trace))
+                truth = Truth(variant, rep, t_hi, poses_hi, info, t1 - t0, time.perf_counter() - t1)
+                records += self._loop(predictors, truth, obs, keep_trace=rep < trace_reps)
                 if progress:
                     progress(f"{self.name} {variant}: repetition {rep + 1}/{reps} done")
         return records
+
+    def run_recorded(self, predictors: dict, truth: Truth, obs) -> list[RunRecord]:
+        """The loop of every predictor over a recorded repetition (:func:`hriml.sim.recorded.read_recording`):
+        its sensed frames ``obs`` in place of the rig's, scored against its ``truth``."""
+        self.check(predictors)
+        if truth.variant not in self.variants:
+            raise ValueError(f"{self.name}: the recording's variant {truth.variant!r} is not one of this scenario's "
+                             f"{self.variants}")
+        if obs.layout != self.layout:
+            raise ValueError(f"{self.name}: the recording's joints are in layout {obs.layout}, the scenario's in "
+                             f"{self.layout}")
+        return self._loop(predictors, truth, obs, keep_trace=True)
+
+    def _loop(self, predictors: dict, truth: Truth, obs, keep_trace: bool) -> list[RunRecord]:
+        """Each predictor online over the frames ``obs``, then the scenario's controller and metrics."""
+        ticks = tick_times(float(truth.t[0]), float(truth.t[-1]), self.control_hz)
+        out = []
+        for name, p in predictors.items():
+            ref = reference_stream(obs, p, ticks, self.joint, self.lead_s, self.online, self.velocity_frames)
+            t3 = time.perf_counter()
+            metrics, trace = self._control(truth.variant, ref, truth.t, truth.poses, truth.info, keep_trace)
+            t4 = time.perf_counter()
+            if trace is not None:  # the loop's input and per-tick output, for hriml.sim.record
+                trace.update(sensed=obs, prediction=ref.position, prediction_ok=ref.ok, truth=truth)
+            metrics.update(n_fallback_ticks=ref.n_fallback, n_held_ticks=ref.n_held, ok_share=float(ref.ok.mean()),
+                           first_refusal=ref.first_error or "")
+            times = StageTimes(sim_s=float(truth.t[-1] - truth.t[0]), truth_s=truth.truth_s,
+                               sensing_s=truth.sensing_s, prediction_s=ref.seconds, control_s=t4 - t3,
+                               n_frames=len(obs.capture_t), n_ticks=len(ticks))
+            out.append(RunRecord(self.name, truth.variant, name, truth.rep, metrics, times, trace))
+        return out
 
 
 def _interp(t_hi: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
