@@ -12,7 +12,8 @@ import pytest
 
 from hriml.robot.filters import FirstOrderFilter
 from hriml.robot.obstacles import ObstacleMemory
-from hriml.sim.multihuman import FILTER_ALPHA, PLACE, Percept, SimulatedUR5, run_task
+from hriml.robot.ur5 import ik_position
+from hriml.sim.multihuman import FILTER_ALPHA, HOME_Q, PICK, PLACE, Percept, SimulatedUR5, run_task
 
 
 def test_memory_holds_missing_joints_and_dropped_people_for_hold_s():
@@ -44,24 +45,26 @@ def test_memory_refuses_bad_frames():
     assert mem.stale(0.0)  # no frame yet: stale
 
 
+Q0 = ik_position(PICK, q_ref=HOME_Q)  # the tool at PICK, elbow up
+
+
 def _wall() -> np.ndarray:
-    """17 joints on a 6 cm ring (and its centre) across the straight line from the robot's home tool position to
-    PLACE, two thirds of the way: a person standing in the way."""
-    ee0 = SimulatedUR5().ee
-    u = (PLACE - ee0) / np.linalg.norm(PLACE - ee0)
+    """17 joints on a 6 cm ring (and its centre) across the straight line from PICK to PLACE, 40 % of the way: a
+    person standing in the way."""
+    u = (PLACE - PICK) / np.linalg.norm(PLACE - PICK)
     v1 = np.cross(u, [0.0, 0.0, 1.0])
     v1 /= np.linalg.norm(v1)
     v2 = np.cross(u, v1)
-    c = ee0 + 0.65 * (PLACE - ee0)
+    c = PICK + 0.4 * (PLACE - PICK)
     th = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
     return np.vstack([c, c + 0.06 * (np.cos(th)[:, None] * v1 + np.sin(th)[:, None] * v2)])
 
 
-def _drive(frames_at, memory: bool, steps: int = 130):
-    """The seed's chain (with the filter) from home toward PLACE past the person of ``_wall``; perception at
+def _drive(frames_at, memory: bool, steps: int = 80):
+    """The seed's chain (with the filter) from PICK toward PLACE past the person of ``_wall``; perception at
     10 Hz from ``frames_at(k, person)``; the tool's distance to the person's nearest joint after each step."""
     person = _wall()
-    robot = SimulatedUR5(filter=FirstOrderFilter(alpha=FILTER_ALPHA))
+    robot = SimulatedUR5(q0=Q0, filter=FirstOrderFilter(alpha=FILTER_ALPHA))
     mem, last, dist = ObstacleMemory(hold_s=1.0, max_age_s=0.3), None, []
     for k in range(steps):
         if k % 5 == 0:
@@ -73,7 +76,7 @@ def _drive(frames_at, memory: bool, steps: int = 130):
     return np.array(dist)
 
 
-GAP = range(100, 125)  # 0.5 s of bad frames, from 2 s on
+GAP = range(50, 75)  # 0.5 s of bad frames, from 1 s on
 
 
 def _every_frame(k, person):

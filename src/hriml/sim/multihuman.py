@@ -126,7 +126,10 @@ PICK = np.array([0.40, -0.40, 0.20])
 PLACE = np.array([0.40, 0.40, 0.20])
 HANDOVER = np.array([0.45, 0.20, 0.30])
 BASKET = np.array([0.30, -0.40, 0.25])
-HOME_Q = np.array([0.0, -1.9, 1.9, -1.571, -1.571, 0.0])  # tool down above the table
+# tool down 0.35 m above the table in front of the robot, elbow up (IK branch of q2 < 0, q3 < 0); the old home
+# (0, -1.9, 1.9, -1.571, -1.571, 0) held the tool behind the base, and the way forward over the shoulder singularity
+# left the arm elbow-down, its forearm sweeping at table height through the people's arms
+HOME_Q = np.array([0.27638, -1.79326, -1.53134, 1.75381, -1.57080, 1.84718])
 BASE_HEIGHT = 0.8  # the robot base above the people's floor
 
 
