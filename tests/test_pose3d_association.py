@@ -219,3 +219,13 @@ def test_the_seed_preset_equals_algorithm_1_read_person_by_person():
             assert len(got) == len(want) > 0
             for a, b in zip(got, want):
                 np.testing.assert_array_equal(a, b)
+
+
+def test_joint_classes_split_wrong_and_missing_links_by_the_own_joints_visibility():
+    true = np.zeros((5, 2))
+    q = SimpleNamespace(detected=np.array([True, True, True, False, False]),
+                        joints_2d=np.array([[5.0, 0.0], [7.0, 0.0], [0.0, 7.0], [0.0, 0.0], [0.0, 0.0]]))
+    vis = np.array([True, True, False, True, False])
+    # within 6 px of its own position: right; farther: wrong (visible / hidden); undetected: not linked
+    assert pa._joint_classes(q, true, vis).tolist() == [0, 1, 2, 3, 4]
+    assert len(pa._CLASSES) == 5 and pa._CLASSES[0] == "linked right"

@@ -6,8 +6,9 @@ differ, on ground-truth maps and on a trained CNN's maps (issue 17, item 4).
   ``SceneFrames(seed=1000 s, split="test")``; seed 0 is the CNN's own test set), decoded by every association
   variant of :data:`VARIANTS`. This isolates the association from the network.
 - **Error decomposition**: each joint of a matched person is *linked right* (detected at its own peak, within
-  6 px), *linked wrong* (detected at a peak of another person or none), *not linked, visible* or *not
-  linked, hidden*; per class the count and its share of the summed error. Why visible joints go unlinked.
+  6 px), *linked wrong* (at a peak of another person or none; the own joint visible or hidden), *not linked,
+  visible* or *not linked, hidden*; per class the count and its share of the summed error. Why visible joints
+  go unlinked.
 - **Occlusion rendering**: who hides the hidden joints (the own body or another, nearer person) and how
   occluded the nearest person of a frame is (the premise of depth priority); the orders again on targets
   that draw every joint inside the image, hidden or not (a label set like Panoptic's, where the annotation of
@@ -54,6 +55,8 @@ SWEEP: dict[str, dict] = {  # peaks, read-out and the gate's tolerance, on the s
     "gate 1.0 m": {"guide_m": 1.0},
 }
 _GT_SWEEP = {k: v for k, v in SWEEP.items() if "readout" not in v}  # ground-truth maps are zero off the joints
+_CLASSES = ("linked right", "linked wrong (own joint visible)", "linked wrong (own joint hidden)",
+            "not linked (visible)", "not linked (hidden)")
 _OK_PX = 6.0  # a linked joint within this many pixels of its true 2D position is at its own peak
 _PEOPLE = get_layout("PANOPTIC15")
 
@@ -88,10 +91,11 @@ def cnn_maps(ckpt: Path, ds: SceneFrames, batch: int = 8) -> list[dict]:
 
 
 def _joint_classes(q, j2_true: np.ndarray, vis: np.ndarray) -> np.ndarray:
-    """Per joint of a matched person: 0 linked right, 1 linked wrong, 2 not linked (visible), 3 not linked (hidden)."""
+    """Per joint of a matched person (:data:`_CLASSES`): 0 linked right, 1 / 2 linked wrong with the own joint
+    visible / hidden, 3 / 4 not linked with the own joint visible / hidden."""
     d = np.linalg.norm(q.joints_2d - j2_true, axis=-1)
     right = q.detected & (d < _OK_PX)
-    return np.where(right, 0, np.where(q.detected, 1, np.where(vis, 2, 3)))
+    return np.where(right, 0, np.where(q.detected, np.where(vis, 1, 2), np.where(vis, 3, 4)))
 
 
 def person_records(maps: list[dict], ds: SceneFrames, variants: dict[str, dict]) -> pd.DataFrame:
@@ -114,7 +118,7 @@ def person_records(maps: list[dict], ds: SceneFrames, variants: dict[str, dict])
                     err = 1e3 * np.linalg.norm(q.joints_3d - j3[i], axis=-1)
                     cls = _joint_classes(q, j2[i], vis[i])
                     row["mpjpe_mm"] = float(err.mean())
-                    for c in range(4):
+                    for c in range(len(_CLASSES)):
                         row[f"n{c}"], row[f"e{c}"] = int((cls == c).sum()), float(err[cls == c].sum())
                 rows.append(row)
     return pd.DataFrame(rows)
@@ -135,18 +139,21 @@ def by_occlusion(rec: pd.DataFrame) -> pd.DataFrame:
     return out.sort_values(["occlusion", "variant"], key=lambda c: c.map(order if c.name == "occlusion" else vorder))
 
 
-_CLASSES = ("linked right", "linked wrong", "not linked (visible)", "not linked (hidden)")
 
 
 def error_classes(rec: pd.DataFrame) -> pd.DataFrame:
-    """Per variant and joint class: joints, mean error (mm), share of the summed error (%)."""
+    """Per people (all, moderately occluded), variant and joint class: joints, mean error (mm), the class's
+    share of the summed error (%) and its error per matched person (mm: its part of the MPJPE)."""
     rows = []
-    for v, g in rec[rec["matched"]].groupby("variant", sort=False):
-        total = sum(g[f"e{c}"].sum() for c in range(4))
-        for c, name in enumerate(_CLASSES):
-            n, e = g[f"n{c}"].sum(), g[f"e{c}"].sum()
-            rows.append({"variant": v, "joint class": name, "joints": int(n), "mean_error_mm": e / max(n, 1),
-                         "share_of_error_pct": 100.0 * e / total})
+    m = rec[rec["matched"]]
+    for who, sel in (("all", m), ("moderate", m[m["occlusion"] == "moderate"])):
+        for v, g in sel.groupby("variant", sort=False):
+            total = sum(g[f"e{c}"].sum() for c in range(len(_CLASSES)))
+            for c, name in enumerate(_CLASSES):
+                n, e = g[f"n{c}"].sum(), g[f"e{c}"].sum()
+                rows.append({"people": who, "variant": v, "joint class": name, "joints": int(n),
+                             "mean_error_mm": e / max(n, 1), "share_of_error_pct": 100.0 * e / total,
+                             "mpjpe_part_mm": e / (15 * len(g))})
     return pd.DataFrame(rows)
 
 
@@ -275,8 +282,10 @@ def _write(res: dict[str, pd.DataFrame], out: Path, notes: list[str]) -> None:
     """The tables of :func:`_study`'s pooled record sets."""
     write_table(by_occlusion(res["gt"]), out, "association_gt_maps",
                 "Association on ground-truth maps: MPJPE (mm) by occlusion level", notes, ".1f")
-    write_table(error_classes(res["gt"]), out, "association_gt_errors",
-                "Ground-truth maps: where the error is, by joint class (all seeds)", notes, ".1f")
+    for k in ("gt", "cnn"):
+        if k in res:
+            write_table(error_classes(res[k]), out, f"association_{k}_errors", f"{_GAP_SOURCES[k]}: where the error "
+                        "is, by joint class (all seeds; linked right = at its own peak, within 6 px)", notes, ".1f")
     lost = res["lost"].groupby(["variant", "cause"], sort=False)["joints"].sum().reset_index()
     lost["share_pct"] = 100 * lost["joints"] / lost.groupby("variant")["joints"].transform("sum")
     write_table(lost, out, "association_gt_lost_joints",
