@@ -421,6 +421,7 @@ def test_replay_refuses_a_record_that_is_not_mcap_before_running(tmp_path):
     with pytest.raises(ValueError, match="ending in .mcap"):
         replay(cfg)
     cfg = _compose("replay", ["scenario=multihuman_perception", f"record={tmp_path / 'x.mcap'}", f"out_dir={out}"])
-    with pytest.raises(ValueError, match="only the robot tests"):
+    with pytest.raises(ValueError, match=r"only \[.*'passby_online'.*\] are recorded, not scenario kind "
+                                         "'multihuman_perception'"):
         replay(cfg)
     assert not out.exists()

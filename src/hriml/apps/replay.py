@@ -57,6 +57,8 @@ from hriml.training.tracking import log_replay_run
 
 log = logging.getLogger("hriml.replay")
 
+RECORDED = {*SCENARIOS, "passby_online"}  # the scenario kinds that record= writes and from_recording= reads
+
 TITLES = {
     "hand_following": "Hand following (seed Table 2): RMSE of the end effector against the hand",
     "danger_zone_enter": "Danger zone, hand moving toward the robot (seed Table 3): reaction times",
@@ -100,8 +102,8 @@ def _record_path(cfg: DictConfig) -> Path | None:
     record = cfg.get("record")
     if not record:
         return None
-    if cfg.scenario.get("kind") not in SCENARIOS:
-        raise ValueError(f"record={record}: only the robot tests {sorted(SCENARIOS)} are recorded, not scenario kind "
+    if cfg.scenario.get("kind") not in RECORDED:
+        raise ValueError(f"record={record}: only {sorted(RECORDED)} are recorded, not scenario kind "
                          f"{cfg.scenario.get('kind')!r}")
     if Path(str(record)).suffix.lower() != ".mcap":
         raise ValueError(f"record={record}: expected a file name ending in .mcap")
@@ -113,9 +115,9 @@ def _recording_path(cfg: DictConfig) -> Path | None:
     recording = cfg.get("from_recording")
     if not recording:
         return None
-    if cfg.scenario.get("kind") not in SCENARIOS:
-        raise ValueError(f"from_recording={recording}: only the robot tests {sorted(SCENARIOS)} run from a "
-                         f"recording, not scenario kind {cfg.scenario.get('kind')!r}")
+    if cfg.scenario.get("kind") not in RECORDED:
+        raise ValueError(f"from_recording={recording}: only {sorted(RECORDED)} run from a recording, not scenario "
+                         f"kind {cfg.scenario.get('kind')!r}")
     path = Path(str(recording)).expanduser()
     if not path.exists():
         raise FileNotFoundError(f"from_recording={recording}: no such file or folder (a recording of "
@@ -132,7 +134,7 @@ def replay(cfg: DictConfig) -> dict:
     if cfg.scenario.get("kind") == "multihuman_perception":  # the perception chain in a multi-human task
         return perception_replay(cfg)
     if cfg.scenario.get("kind") == "passby_online":  # the pass-by HMMs online on the people tracker's output
-        return passby_replay(cfg)
+        return passby_replay(cfg, record, recording)
     threads = int(cfg.threads) if cfg.get("threads") else None
     if threads:
         import torch  # heavy: only to limit a model's threads

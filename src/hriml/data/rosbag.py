@@ -56,7 +56,8 @@ from hriml.data.sequence import MotionSequence
 from hriml.sensing.people_detectors import Detections, merge_streams
 from hriml.skeleton import get_layout
 
-__all__ = ["BagError", "POSE_ARRAY", "POSE_STAMPED", "STRING", "open_bag", "read_pose_arrays", "read_strings",
+__all__ = ["BagError", "POSE_ARRAY", "POSE_STAMPED", "STRING", "open_bag", "read_pose_arrays", "read_planar_poses",
+           "read_strings",
            "read_skeleton", "read_motion", "bag_sequences", "read_detections", "detector_topics"]
 
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
@@ -160,6 +161,22 @@ def read_pose_arrays(path: str | os.PathLike, topic: str, stamps: str = "header"
             t.append(_stamp_ns(msg, t_log, stamps))
             pos.append(_positions(msg))
     return np.asarray(t, dtype=np.int64), pos
+
+
+def read_planar_poses(path: str | os.PathLike, topic: str, key: str = "topic") -> tuple[np.ndarray, np.ndarray]:
+    """A robot's pose topic (``PoseStamped``, or a ``PoseArray``'s first pose) as ``(stamps ns (N,), (N, 3) x, y,
+    yaw)``: the yaw about z of each orientation quaternion, in receive order."""
+    with open_bag(path) as reader:
+        where = Path(str(path))
+        conns = _connections(reader, topic, (POSE_STAMPED, POSE_ARRAY), key, where)
+        t, out = [], []
+        for t_log, msg in _messages(reader, conns, where):
+            pose = msg.pose if hasattr(msg, "pose") else msg.poses[0]
+            q = pose.orientation
+            t.append(_stamp_ns(msg, t_log, "header"))
+            out.append((pose.position.x, pose.position.y,
+                        np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))))
+    return np.asarray(t, dtype=np.int64), np.asarray(out, dtype=np.float64).reshape(-1, 3)
 
 
 def read_strings(path: str | os.PathLike, topic: str, key: str = "topic") -> list[tuple[int, str]]:

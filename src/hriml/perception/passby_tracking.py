@@ -6,21 +6,25 @@ and frame by frame by ``hriml-replay scenario=passby_online`` (:mod:`hriml.sim.p
 - :func:`make_detectors`: the detectors named in a config (``leg_detector``, ``upper_body_detector``).
 - :func:`default_tracker_config`: the seed's tracker keys (``conf/people_tracker/default.yaml``).
 - :func:`detector_messages`: every detector's messages of a robot-human pass-by, merged in time order.
+- :class:`Encounter`, :func:`simulated_encounter`: what the online loop needs of one encounter (frame times, the
+  robot's pose, the detector messages, the labels that score it), from the simulation or from a recording.
 - :func:`feed`, :class:`PersonFollower`, :func:`follow_person`: the tracker run over the messages and the
   person the robot interacts with, read at every grid time.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from importlib.resources import files
 
 import numpy as np
 from omegaconf import OmegaConf
 
-from hriml.sensing.people_detectors import LegDetector, UpperBodyDetector, detect, merge_streams
+from hriml.data.passby_scene import robot_pose_on, time_grid
+from hriml.sensing.people_detectors import Detections, LegDetector, UpperBodyDetector, detect, merge_streams
 
 __all__ = ["make_detectors", "default_tracker_config", "detector_messages", "feed", "PersonFollower",
-           "follow_person", "DETECTORS"]
+           "follow_person", "DETECTORS", "Encounter", "simulated_encounter"]
 
 #: The detectors a config may name, and what builds each.
 DETECTORS = {"leg_detector": LegDetector, "upper_body_detector": UpperBodyDetector}
@@ -45,6 +49,29 @@ def detector_messages(pb, detectors, clutter: np.ndarray, seed: int):
     streams = [detect(spec, pb.t, pb.k[None], pb.robot_pose, clutter=clutter, seed=np.random.default_rng([seed, i]))
                for i, spec in enumerate(detectors)]
     return merge_streams(*streams)
+
+
+@dataclass
+class Encounter:
+    """One robot-human encounter as the robot's online loop sees it: frame times ``grid`` ``(F,)`` s, the robot's
+    ``pose`` ``(F, 3)`` (x, y, yaw; world frame) at them, the detectors' messages ``msgs`` (time-ordered
+    :class:`~hriml.sensing.people_detectors.Detections`), and what scores the loop: ``labels`` (``class``,
+    ``side``, ``timing``), ``t_closest`` (s, when the two are level) and ``onset`` (s, the person's
+    circumvention onset)."""
+
+    grid: np.ndarray
+    pose: np.ndarray
+    msgs: list[Detections]
+    labels: dict
+    t_closest: float
+    onset: float
+
+
+def simulated_encounter(pb, detectors, clutter: np.ndarray, seed: int, rate_hz: float) -> Encounter:
+    """The :class:`Encounter` of a simulated robot-human pass-by ``pb`` seen by ``detectors`` at ``rate_hz``."""
+    grid = time_grid(pb.t, rate_hz)
+    return Encounter(grid, robot_pose_on(pb, grid), detector_messages(pb, detectors, clutter, seed), dict(pb.labels),
+                     float(pb.t_closest), float(pb.onset_k))
 
 
 class PersonFollower:

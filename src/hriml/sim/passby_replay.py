@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -31,18 +32,22 @@ import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import OmegaConf
 
-from hriml.data.passby_scene import corridor_clutter, resample, robot_pose_on, time_grid
+from hriml.data.passby_scene import corridor_clutter
 from hriml.data.pedestrians import PASSBY_SIDES, PASSBY_TIMINGS, make_passby
+from hriml.data.rosbag import detector_topics
 from hriml.files import atomic_write_text
 from hriml.perception.passby_tracking import (
+    Encounter,
     PersonFollower,
     default_tracker_config,
-    detector_messages,
     feed,
     make_detectors,
+    simulated_encounter,
 )
 from hriml.qsr.qtc import OnlineQTC
 from hriml.qsr.states import state_index
+from hriml.sim.record import passby_messages, write_mcap
+from hriml.sim.recorded import read_passby_recording
 from hriml.tables import new_figure, save_figure
 from hriml.training.tracking import log_replay_run
 
@@ -132,25 +137,22 @@ def _decide(ll: np.ndarray, labels: list[str], how: str, margin: float) -> str:
     return SIDES[0] if left > right else SIDES[1]
 
 
-def run_encounter(pb, scorer, labels, settings, tracker_cfg, detectors, clutter, how: str, margin: float,
-                  seed: int) -> tuple[dict, list]:
-    """One encounter online; returns its record and the per-frame rows (time, decided side, stage times)."""
+def run_encounter(enc: Encounter, scorer, labels, settings, tracker_cfg, how: str, margin: float,
+                  keep_tracks: bool = False) -> tuple[dict, list]:
+    """One encounter online; returns its record and the per-frame rows (time, decided side, stage times; with
+    ``keep_tracks`` also the tracker's ``tracks`` arrays and the followed ``person``, for :mod:`hriml.sim.record`)."""
     from hriml.perception.people_tracker import PeopleTracker  # scipy.stats: keeps hriml-replay --help fast
 
-    grid = time_grid(pb.t, settings.rate_hz)
-    robot = resample(pb.t, pb.l, grid)
-    pose = robot_pose_on(pb, grid)
-    msgs = detector_messages(pb, detectors, clutter, seed)
     tracker = PeopleTracker(tracker_cfg)
     qtc = OnlineQTC(settings.quantisation_threshold, validate=settings.validate, collapse=settings.collapse)
     scorer.reset()
     frames, follower, j = [], PersonFollower(), 0
-    for i, tg in enumerate(grid):
+    for i, tg in enumerate(enc.grid):
         t0 = time.perf_counter()
-        j = feed(tracker, msgs, j, tg)
-        person = follower.step(tracker, pose[i])
+        j = feed(tracker, enc.msgs, j, tg)
+        person = follower.step(tracker, enc.pose[i])
         t1 = time.perf_counter()
-        states = qtc.push(person, robot[i]) if person is not None else np.zeros((0, 4), dtype=np.int8)
+        states = qtc.push(person, enc.pose[i, :2]) if person is not None else np.zeros((0, 4), dtype=np.int8)
         t2 = time.perf_counter()
         scorer.push(states)
         side = _decide(scorer.prefix_log_likelihoods(), labels, how, margin) if scorer.n else "undecided"
@@ -158,10 +160,17 @@ def run_encounter(pb, scorer, labels, settings, tracker_cfg, detectors, clutter,
         frames.append({"t": float(tg), "side": side, "tracked": person is not None, "new_states": len(states),
                        "tracking_ms": 1e3 * (t1 - t0), "qtc_ms": 1e3 * (t2 - t1), "hmm_ms": 1e3 * (t3 - t2),
                        "frame_ms": 1e3 * (t3 - t0)})
-    truth = pb.labels["side"]
+        if keep_tracks:
+            frames[-1].update(tracks=tracker.arrays(), person=person)
+    return _score(enc, frames), frames
+
+
+def _score(enc: Encounter, frames: list) -> dict:
+    """The encounter's record: the side at the end and the decision time (module docstring)."""
+    truth = enc.labels["side"]
     sides = np.array([f["side"] for f in frames])
-    ts = grid
-    before = ts <= pb.t_closest
+    ts = enc.grid
+    before = ts <= enc.t_closest
     ok = sides == truth
     # decision: the first frame from which every frame up to the closest approach is correct
     decided = None
@@ -169,18 +178,32 @@ def run_encounter(pb, scorer, labels, settings, tracker_cfg, detectors, clutter,
         wrong = np.flatnonzero(~ok[before])
         first = 0 if len(wrong) == 0 else int(wrong[-1]) + 1
         decided = float(ts[before][first])
-    rec = {"class": pb.labels["class"], "side": truth, "timing": pb.labels["timing"], "final_side": sides[-1],
-           "final_correct": bool(sides[-1] == truth), "correct_at_closest": bool(before.any() and ok[before][-1]),
-           "decided_before_onset": bool(decided is not None and decided < pb.onset_k),
-           "decision_t": decided, "lead_before_closest_s": (pb.t_closest - decided) if decided is not None else np.nan,
-           "after_onset_s": (decided - pb.onset_k) if decided is not None else np.nan,
-           "t_closest": pb.t_closest, "onset": pb.onset_k, "frames": len(frames),
-           "tracked_share": float(np.mean([f["tracked"] for f in frames]))}
-    return rec, frames
+    return {"class": enc.labels["class"], "side": truth, "timing": enc.labels["timing"], "final_side": sides[-1],
+            "final_correct": bool(sides[-1] == truth), "correct_at_closest": bool(before.any() and ok[before][-1]),
+            "decided_before_onset": bool(decided is not None and decided < enc.onset),
+            "decision_t": decided,
+            "lead_before_closest_s": (enc.t_closest - decided) if decided is not None else np.nan,
+            "after_onset_s": (decided - enc.onset) if decided is not None else np.nan,
+            "t_closest": enc.t_closest, "onset": enc.onset, "frames": len(frames),
+            "tracked_share": float(np.mean([f["tracked"] for f in frames]))}
 
 
-def passby_replay(cfg) -> dict:
-    """The ``passby_online`` scenario of ``hriml-replay`` (see the module docstring)."""
+def _simulated_runs(scn: dict, detectors, settings, seed: int) -> Iterator[tuple[Encounter, int]]:
+    """``n_per_class`` simulated encounters per (side, timing), with their repetition index."""
+    clutter = corridor_clutter(seed) if scn.get("corridor_clutter", True) else np.zeros((0, 2))
+    rng = np.random.default_rng([seed, 3])  # not the training stream
+    for side in PASSBY_SIDES:
+        for timing in PASSBY_TIMINGS:
+            for r in range(int(scn.get("n_per_class", 10))):
+                pb = make_passby(side, timing, rng, kind="robot_human")
+                yield simulated_encounter(pb, detectors, clutter, int(rng.integers(2**31)), settings.rate_hz), r
+
+
+def passby_replay(cfg, record: Path | None = None, recording: Path | None = None) -> dict:
+    """The ``passby_online`` scenario of ``hriml-replay`` (see the module docstring); ``record``: an MCAP file to
+    write the encounters to (:func:`hriml.sim.record.passby_messages`); ``recording``: such a file (or a bag with
+    its topics) whose encounters are run instead of simulated ones
+    (:func:`hriml.sim.recorded.read_passby_recording`)."""
     from hriml.perception.people_tracker import load_tracker_config  # scipy.stats: keeps hriml-replay --help fast
     from hriml.training.qtc_hmm_task import QTCSettings, side_of  # scipy.stats (see above)
 
@@ -202,31 +225,40 @@ def passby_replay(cfg) -> dict:
     side_of(np.zeros((1, len(labels))), list(labels), how)  # a bad decide_side_by fails before the work
     run_cfg = _run_config(Path(source)) or {}
     settings = QTCSettings.from_dict(run_cfg.get("qtc") or scn.get("qtc"))
-    tracker_cfg = load_tracker_config(run_cfg.get("tracker") or scn.get("tracker") or default_tracker_config())
+    tracker_raw = run_cfg.get("tracker") or scn.get("tracker") or default_tracker_config()
+    tracker_cfg = load_tracker_config(tracker_raw)
     detectors = make_detectors(run_cfg.get("detectors") or scn.get("detectors")
                                or ["leg_detector", "upper_body_detector"])
-    seed = int(scn.get("seed", 0))
-    clutter = corridor_clutter(seed) if scn.get("corridor_clutter", True) else np.zeros((0, 2))
-    rng = np.random.default_rng([seed, 3])  # not the training stream
+    if recording is not None:
+        runs = read_passby_recording(recording, detector_topics(tracker_raw))
+        log.info("passby_online: %d recorded encounters from %s", len(runs), recording)
+    else:
+        runs = _simulated_runs(scn, detectors, settings, int(scn.get("seed", 0)))
     scorer = make_scorer()
-    records, frames = [], []
+    records, frames, kept = [], [], []
     t_start = time.perf_counter()
-    for side in PASSBY_SIDES:
-        for timing in PASSBY_TIMINGS:
-            for r in range(n):
-                pb = make_passby(side, timing, rng, kind="robot_human")
-                rec, fr = run_encounter(pb, scorer, list(labels), settings, tracker_cfg, detectors, clutter, how,
-                                        margin, seed=int(rng.integers(2**31)))
-                records.append({**rec, "repetition": r})
-                frames += [{**f, "class": rec["class"], "repetition": r} for f in fr]
-            log.info("passby_online: %s_%s: %d encounters (%.0f s)", side, timing, n, time.perf_counter() - t_start)
+    for enc, r in runs:
+        rec, fr = run_encounter(enc, scorer, list(labels), settings, tracker_cfg, how, margin,
+                                keep_tracks=record is not None)
+        records.append({**rec, "repetition": r})
+        if record is not None:
+            kept.append((enc, fr, r))
+        frames += [{**_without_tracks(f), "class": rec["class"], "repetition": r} for f in fr]
+        if len(records) % max(n, 1) == 0:
+            log.info("passby_online: %d encounters (%.0f s)", len(records), time.perf_counter() - t_start)
+    if record is not None:  # the encounters as ROS 2 messages, on the seed's tracker topics (Foxglove)
+        write_mcap(record, passby_messages(kept, detector_topics(tracker_raw)))
+        log.info("recorded %d encounters in %s", len(kept), record)
     rec_df, fr_df = pd.DataFrame(records), pd.DataFrame(frames)
     rec_df.to_csv(out / "records.csv", index=False)
     table = _summary(rec_df)
     timing = _timing(fr_df)
     table.to_csv(out / "results.csv", index=False)
     timing.to_csv(out / "timing.csv", index=False)
-    atomic_write_text(out / "results.md", _markdown(table, timing, source, settings, how, margin, n))
+    per_class = rec_df.groupby("class").size()
+    lo, hi = int(per_class.min()), int(per_class.max())
+    n_text = f"{n}" if recording is None else f"{lo if lo == hi else f'{lo}-{hi}'} recorded ({recording.name})"
+    atomic_write_text(out / "results.md", _markdown(table, timing, source, settings, how, margin, n_text))
     _figure(rec_df, fr_df, out / "figures" / "decision_lead.png")
     summary = {"scenario": "passby_online", "encounters": len(rec_df), "classifier": str(source),
                **{k: float(v) for k, v in table[table["timing"] == "all"].iloc[0].items() if k != "timing"},
@@ -236,6 +268,10 @@ def passby_replay(cfg) -> dict:
         summary["mlflow_run_id"] = _log_mlflow(scn, summary, out)
     log.info("passby_online: %s", (out / "results.md").read_text())
     return summary
+
+
+def _without_tracks(frame: dict) -> dict:
+    return {k: v for k, v in frame.items() if k not in ("tracks", "person")}
 
 
 def _summary(df: pd.DataFrame) -> pd.DataFrame:

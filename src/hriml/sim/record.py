@@ -27,6 +27,13 @@ as nanoseconds), frame ``world`` (z up, metres). What :func:`replay_messages` wr
     per tick, whether the robot is stopped: from the reaction (the first zone event) on when the hand enters,
     until it when the hand leaves (what the reaction-time tables measure).
 
+:func:`passby_messages` writes ``hriml-replay scenario=passby_online record=out.mcap``: every encounter one after
+the other on one clock (:data:`PASSBY_GAP_S` apart), each detector's messages on its topic as the seed's tracker
+subscribes to it (``PoseArray``; the topics of the tracker config), the robot's pose (``/robot_pose``,
+``PoseStamped`` with its yaw), the tracker's tracks (``/people_tracker/pose_array``) and the decided side
+(``/hriml/passby/side``, ``String``) per frame, and a JSON ``/hriml/meta`` per encounter (labels, closest
+approach, onset, the clock's offset), which ``from_recording=`` reads back (:mod:`hriml.sim.recorded`).
+
 :func:`tracks_message` makes a people tracker's tracks (``PeopleTracker.arrays()``) a ``PoseArray`` (position,
 heading along the velocity). :func:`write_mcap` writes any such messages atomically (a temporary file beside
 the target, then renamed: a crash leaves no half file).
@@ -49,7 +56,7 @@ from rosbags.typesys import Stores, get_typestore
 from hriml.files import atomic_path
 
 __all__ = ["Message", "TOPICS", "pose_array", "pose_stamped", "bool_message", "string_message", "tracks_message",
-           "write_mcap", "replay_messages"]
+           "write_mcap", "replay_messages", "passby_messages", "PASSBY_TOPICS", "PASSBY_GAP_S"]
 
 POSE_ARRAY, POSE_STAMPED, BOOL = "geometry_msgs/msg/PoseArray", "geometry_msgs/msg/PoseStamped", "std_msgs/msg/Bool"
 STRING = "std_msgs/msg/String"
@@ -94,9 +101,9 @@ def pose_array(topic: str, t_s: float, points: np.ndarray, frame: str = "world",
     return Message(topic, POSE_ARRAY, _ns(t_s if log_s is None else log_s), data)
 
 
-def pose_stamped(topic: str, t_s: float, point, frame: str = "world") -> Message:
-    """A ``PoseStamped`` at ``point`` ``(3,)``, identity orientation."""
-    return Message(topic, POSE_STAMPED, _ns(t_s), {"header": _header(t_s, frame), "pose": _pose(point)})
+def pose_stamped(topic: str, t_s: float, point, frame: str = "world", yaw: float | None = None) -> Message:
+    """A ``PoseStamped`` at ``point`` ``(3,)``, turned by ``yaw`` about z (default: identity orientation)."""
+    return Message(topic, POSE_STAMPED, _ns(t_s), {"header": _header(t_s, frame), "pose": _pose(point, yaw)})
 
 
 def bool_message(topic: str, t_s: float, value: bool) -> Message:
@@ -133,6 +140,45 @@ def write_mcap(path: str | os.PathLike, messages: Iterable[Message]) -> Path:
                 writer.write_message(m.topic, schemas[m.msgtype], m.data, log_time=m.log_ns, publish_time=m.log_ns)
             writer.finish()
     return path
+
+
+#: Topics of a pass-by recording besides the detectors' (which come from the tracker config).
+PASSBY_TOPICS = {"robot": "/robot_pose", "tracks": "/people_tracker/pose_array", "side": "/hriml/passby/side",
+                 "meta": "/hriml/meta"}
+PASSBY_GAP_S = 1.0  # s between one recorded encounter's last message and the next one's first
+
+
+def _passby_encounter(e: int, enc, frames: list, rep: int, o: float, detector_topics: dict) -> list[Message]:
+    """One encounter's messages, its times shifted by ``o`` s."""
+    start = min([float(enc.grid[0])] + [float(m.t) for m in enc.msgs[:1]])
+    meta = {"scenario": "passby_online", "encounter": e, "repetition": int(rep), "labels": dict(enc.labels),
+            "t_closest": float(enc.t_closest), "onset": float(enc.onset), "offset": o, "start": start + o,
+            "end": float(enc.grid[-1]) + o}
+    out = [string_message(PASSBY_TOPICS["meta"], start + o, json.dumps(meta))]
+    for m in enc.msgs:
+        out.append(pose_array(detector_topics[m.detector], m.t + o, np.column_stack([m.positions,
+                                                                                     np.zeros(len(m.positions))])))
+    for (x, y, yaw), tg, f in zip(enc.pose, enc.grid, frames):
+        _, xy, vxy = f["tracks"]
+        out += [pose_stamped(PASSBY_TOPICS["robot"], tg + o, (x, y, 0.0), yaw=float(yaw)),
+                tracks_message(PASSBY_TOPICS["tracks"], tg + o, xy, vxy),
+                string_message(PASSBY_TOPICS["side"], tg + o, f["side"])]
+    return out
+
+
+def passby_messages(runs: Sequence, detector_topics: dict[str, str]) -> list[Message]:
+    """The messages of ``runs`` (``(encounter, frames, repetition)`` of :func:`hriml.sim.passby_replay.run_encounter`
+    with ``keep_tracks``), encounter after encounter (module docstring). ``detector_topics``: ``{detector: topic}``."""
+    missing = sorted({m.detector for enc, _, _ in runs for m in enc.msgs} - set(detector_topics))
+    if missing:
+        raise ValueError(f"record: no topic for detectors {missing} in the tracker config ({detector_topics})")
+    out, clock = [], 0.0
+    for e, (enc, frames, rep) in enumerate(runs):
+        start = min([float(enc.grid[0])] + [float(m.t) for m in enc.msgs[:1]])
+        o = clock - start
+        out += _passby_encounter(e, enc, frames, rep, o, detector_topics)
+        clock = float(enc.grid[-1]) + o + PASSBY_GAP_S
+    return out
 
 
 def _ros_name(name: str) -> str:

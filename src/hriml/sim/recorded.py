@@ -10,6 +10,11 @@ turns such a file (or a rosbag2 folder, ``.db3`` or ROS 1 ``.bag`` with the same
 on: other models over the very frames the robot saw. A joint is detected (confidence 1) where its position is
 finite, as the rig writes it.
 
+:func:`read_passby_recording` does the same for ``scenario=passby_online``: each recorded encounter's detector
+messages (on the tracker config's topics, :func:`hriml.data.rosbag.read_detections`), the robot's pose per frame
+and the labels of its meta message, as the :class:`~hriml.perception.passby_tracking.Encounter` that the online
+pass-by loop runs on, on the encounter's own clock again.
+
 Times come back from whole nanoseconds, so they can differ from the simulation's floats by up to 0.5 ns; the
 tables of a replayed recording equal the original run's at every printed digit (``tests/test_recorded.py``).
 """
@@ -21,13 +26,15 @@ import os
 
 import numpy as np
 
-from hriml.data.rosbag import BagError, read_pose_arrays, read_strings
+from hriml.data.rosbag import BagError, read_detections, read_planar_poses, read_pose_arrays, read_strings
+from hriml.perception.passby_tracking import Encounter
 from hriml.sensing import Observation
-from hriml.sim.record import TOPICS
+from hriml.sensing.people_detectors import Detections
+from hriml.sim.record import PASSBY_GAP_S, PASSBY_TOPICS, TOPICS
 from hriml.sim.scenarios import Truth
 from hriml.skeleton import get_layout
 
-__all__ = ["read_recording"]
+__all__ = ["read_recording", "read_passby_recording"]
 
 META_KEYS = ("scenario", "variant", "rep", "layout", "info")
 
@@ -79,3 +86,45 @@ def read_recording(path: str | os.PathLike, scenario: str) -> tuple[Truth, Obser
     truth = Truth(str(meta["variant"]), int(meta["rep"]), motion_t, motion.astype(np.float32),
                   {k: float(v) for k, v in meta["info"].items()})
     return truth, obs
+
+
+PASSBY_META_KEYS = ("scenario", "encounter", "repetition", "labels", "t_closest", "onset", "offset", "start", "end")
+
+
+def _passby_metas(path) -> list[dict]:
+    """The encounters' meta messages, checked."""
+    metas = []
+    for _, text in read_strings(path, PASSBY_TOPICS["meta"], key="the recording's meta topic"):
+        try:
+            meta = json.loads(text)
+        except json.JSONDecodeError:
+            meta = None
+        if not isinstance(meta, dict) or any(k not in meta for k in PASSBY_META_KEYS):
+            raise BagError(f"from_recording: {path}: expected JSON messages on {PASSBY_TOPICS['meta']} with keys "
+                           f"{list(PASSBY_META_KEYS)} (as hriml-replay scenario=passby_online record=... writes them)")
+        if meta["scenario"] != "passby_online":
+            raise ValueError(f"from_recording: {path} is a recording of scenario {meta['scenario']!r}, not of "
+                             "passby_online")
+        metas.append(meta)
+    return metas
+
+
+def read_passby_recording(path: str | os.PathLike, detector_topics: dict[str, str]) -> list[tuple[Encounter, int]]:
+    """Every recorded pass-by encounter in ``path`` as ``(encounter, repetition)``, in recorded order;
+    ``detector_topics``: ``{detector: topic}`` of the tracker config that will track them."""
+    metas = _passby_metas(path)
+    msgs = read_detections(path, detector_topics)
+    t_ns, pose = read_planar_poses(path, PASSBY_TOPICS["robot"], key="the robot's pose topic")
+    t = t_ns * 1e-9
+    out = []
+    for meta in metas:
+        lo, hi, o = meta["start"] - PASSBY_GAP_S / 2, meta["end"] + PASSBY_GAP_S / 2, meta["offset"]
+        frames = (t >= lo) & (t <= hi)
+        if not frames.any():
+            raise BagError(f"from_recording: {path}: encounter {meta['encounter']} has no {PASSBY_TOPICS['robot']} "
+                           "messages")
+        mine = [Detections(m.t - o, m.detector, m.positions, m.source) for m in msgs if lo <= m.t <= hi]
+        enc = Encounter(t[frames] - o, pose[frames], mine, dict(meta["labels"]), float(meta["t_closest"]),
+                        float(meta["onset"]))
+        out.append((enc, int(meta["repetition"])))
+    return out
