@@ -54,3 +54,65 @@ def test_summarise_means_shares_sums_counts_and_takes_the_extremes():
     assert s.loc["a", "safety_rate_sd"] == pytest.approx(np.std([0.5, 1.0], ddof=1))
     assert s.loc["a", "contacts"] == 3 and s.loc["a", "sep_min_m"] == -0.02 and s.loc["a", "v_near_max_mps"] == 0.7
     assert s.loc["a", "psd_share"] == pytest.approx(0.3) and s.loc["b", "safety_rate_sd"] == 0.0
+
+
+class _FixedTarget:
+    """A target generator that always returns the same target (the potential field's output, for the IK's tests)."""
+
+    def __init__(self, target):
+        self.target = np.asarray(target, dtype=np.float64)
+
+    def step(self, ee, goal, people=None):
+        return self.target.copy()
+
+
+def test_ik_branch_tells_the_eight_solutions_of_a_pose_apart():
+    from hriml.robot.ur5 import fk, ik, ik_branch
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        Q = ik(fk(q))
+        branches = [ik_branch(x) for x in Q]
+        assert len(set(branches)) == len(Q) >= 2
+        assert ik_branch(q) in branches
+    assert ik_branch(mh.HOME_Q) == (1, -1, -1)  # shoulder +, wrist -, elbow up (q3 < 0)
+
+
+def test_the_ik_reference_stays_on_the_arms_branch_and_is_pulled_back_toward_the_tool():
+    """The static trial at 10.5 s before the fix: the potential field's target (clamped to the 0.9 R shell) has its
+    nearest IK solution on the other shoulder branch, 2.1 rad of joint 1 away; the loop sent it to the MPC and the
+    arm swung round through the workspace. Now the reference stays on the arm's branch, on the segment from the tool
+    toward the target."""
+    from hriml.robot.ur5 import R_DOWN, fk, ik_branch, ik_position
+
+    q0 = np.array([-0.21, -1.92, -1.28, 1.63, -1.57, 1.36])
+    target = np.array([0.297, -0.519, 0.566])
+    nearest = ik_position(target, q_ref=q0)  # what the loop used to send
+    assert ik_branch(nearest) != ik_branch(q0) and np.abs(nearest - q0).max() > 2.0
+    robot = mh.SimulatedUR5(q0=q0, targets=_FixedTarget(target), filter=None)
+    ee = robot.ee
+    robot.step(mh.PLACE, None)
+    ref = robot.q_ref_raw
+    assert ik_branch(ref) == ik_branch(q0)
+    assert abs(ref[0] - q0[0]) < 1.0  # joint 1 does not swing round
+    assert robot.n_unreachable == 1  # the target itself is out of the branch's reach
+    T = fk(ref)
+    np.testing.assert_allclose(T[:3, :3], R_DOWN, atol=1e-8)
+    p = T[:3, 3]
+    s = float((p - ee) @ (target - ee) / np.sum((target - ee) ** 2))
+    assert 0.3 < s < 1.0  # pulled back part of the way, not kept at the tool
+    np.testing.assert_allclose(p, ee + s * (target - ee), atol=1e-8)  # on the segment tool -> target
+    free = mh.SimulatedUR5(targets=_FixedTarget(mh.PLACE), filter=None)  # a reachable target is the nearest IK
+    free.step(mh.PLACE, None)
+    np.testing.assert_allclose(free.q_ref_raw, ik_position(mh.PLACE, q_ref=mh.HOME_Q), atol=1e-12)
+    assert free.n_unreachable == 0
+
+
+def test_targets_below_the_table_top_are_lifted_to_the_clearance():
+    from hriml.robot.ur5 import fk
+
+    robot = mh.SimulatedUR5(targets=_FixedTarget([0.45, 0.10, -0.30]), filter=None)
+    robot.step(mh.PLACE, None)
+    assert fk(robot.q_ref_raw)[2, 3] == pytest.approx(mh.TABLE_CLEARANCE_M, abs=1e-9)
+    np.testing.assert_allclose(fk(robot.q_ref_raw)[:2, 3], [0.45, 0.10], atol=1e-9)

@@ -49,6 +49,7 @@ __all__ = [
     "fk_all",
     "fk_transform",
     "ik",
+    "ik_branch",
     "ik_nearest",
     "ik_position",
     "jacobian",
@@ -331,6 +332,22 @@ def ik(T, q_ref=None, tol: float = 1e-9) -> np.ndarray:
     """
     tol = _tol(tol)
     return _solve(T, q_ref, tol)[0]
+
+
+def ik_branch(q) -> tuple[int, int, int]:
+    """The IK branch of the configuration ``q`` (6,): ``(shoulder, wrist, elbow)`` as signs +1 / -1, in the terms of
+    the closed form (:func:`ik`): shoulder +1 for q1 = psi + asin(d4 / r), -1 for psi + pi - asin(d4 / r) (psi, r:
+    the wrist point's azimuth and distance from the joint-1 axis), i.e. the sign of cos(q1 - psi); wrist the sign of
+    sin q5; elbow the sign of sin q3. 0 exactly at a singular configuration, where two branches meet. The 8
+    solutions of a regular pose have the 8 different branches; a continuous motion changes a branch only through
+    a singularity."""
+    q = check_q(q, "q", limits=False)
+    if q.ndim != 1:
+        raise ValueError(f"ik_branch: expected one configuration (6,), got {q.shape}")
+    T = fk(q)
+    p5 = T[:3, 3] - D6 * T[:3, 2]  # the wrist point (origin of frame 5)
+    psi = math.atan2(p5[1], p5[0])
+    return (int(np.sign(math.cos(q[0] - psi))), int(np.sign(math.sin(q[4]))), int(np.sign(math.sin(q[2]))))
 
 
 def ik_nearest(T, q_ref, tol: float = 1e-9) -> np.ndarray:

@@ -3,8 +3,10 @@ Fig. 1, §5.6, Table V), simulated with a UR5 under the seed's controller.
 
 The robot (:class:`SimulatedUR5`), the whole pipeline of the seed's Fig. 7 at 50 Hz: each 20 ms control step
 the task goal becomes a target through the potential field of Eqs. 10-13 (attraction to the goal, repulsion
-from every joint of every obstacle closer than ``tau_d``) clamped to the workspace, the target becomes joint
-references by the UR5's inverse kinematics (nearest solution), the first-order filter of Eq. 23 smooths the
+from every joint of every obstacle closer than ``tau_d``) clamped to the workspace and above the table top
+(``TABLE_CLEARANCE_M``, this package's addition), the target becomes joint references by the UR5's inverse
+kinematics (the solution nearest the robot's joints on the arm's own IK branch; a target the branch cannot reach
+is pulled back toward the tool, :meth:`SimulatedUR5.reference`), the first-order filter of Eq. 23 smooths the
 joint reference (alpha = e^{-1/3} per step, the seed's T_s = 1 sample and tau = 3 samples of §5.5;
 ``filter_alpha=None`` takes it out), and the joint-space MPC of Eqs. 16-22 (PANOC + augmented Lagrangian;
 the preset by name, ``mpc="seed"``) gives the joint accelerations, integrated exactly (the double integrator
@@ -106,7 +108,7 @@ from hriml.robot.filters import FirstOrderFilter
 from hriml.robot.mpc import JointMPC, MPCConfig, SolverNotConverged, safe_stop
 from hriml.robot.obstacles import ObstacleMemory
 from hriml.robot.targets import TargetGenerator
-from hriml.robot.ur5 import MAX_REACH, UnreachableError, fk, ik_position, jacobian
+from hriml.robot.ur5 import MAX_REACH, R_DOWN, fk, ik, ik_branch, jacobian
 from hriml.sim.separation import SafetyMonitor
 
 __all__ = ["SimulatedUR5", "HandScript", "TASKS", "SAFETY_TASKS", "MPC_PRESETS", "FILTER_ALPHA", "run_task",
@@ -131,6 +133,13 @@ BASKET = np.array([0.30, -0.40, 0.25])
 # left the arm elbow-down, its forearm sweeping at table height through the people's arms
 HOME_Q = np.array([0.27638, -1.79326, -1.53134, 1.75381, -1.57080, 1.84718])
 BASE_HEIGHT = 0.8  # the robot base above the people's floor
+#: the lowest tool-flange target above the table top the robot stands on (z = 0 of robot_base): the tool capsule's
+#: radius (0.04 m, :data:`hriml.robot.collision.LINK_RADII`) and 1 cm. The seed's clamp is a spherical shell only;
+#: without this floor the potential field pushed the tool up to 0.15 m into the table (this package's addition)
+TABLE_CLEARANCE_M = 0.05
+#: bisection steps when a target is out of the arm's IK branch: the target is pulled back toward the tool to the
+#: farthest point the branch reaches, to 1/64 of the step
+_BRANCH_BISECTIONS = 6
 
 
 # ------------------------------------------------------------------------------------------ the robot
@@ -158,6 +167,7 @@ class SimulatedUR5:
         self.mpc = mpc or JointMPC(MPCConfig())
         self.targets = targets or TargetGenerator(tau_d=tau_d, delta=delta, R=MAX_REACH)
         self.filter = filter.reset(self.q) if filter is not None else None
+        self.branch = ik_branch(self.q)  # the arm's IK branch, kept for the whole task (:meth:`reference`)
         self.tau_d = float(tau_d)
         self.n_unreachable = 0
         self.n_not_converged = 0
@@ -187,11 +197,12 @@ class SimulatedUR5:
 
     def _control(self, goal: np.ndarray, people: np.ndarray | None) -> np.ndarray:
         """Fig. 7 from the goal to the joint accelerations of this step."""
-        target = self.targets.step(self.ee, goal, people)  # Eqs. 10-13 + the workspace clamp
-        try:
-            self.q_ref_raw = ik_position(target, q_ref=self.q)
-        except UnreachableError:
-            self.n_unreachable += 1  # keep the previous joint reference: never command a wrong pose
+        ee = self.ee
+        target = np.array(self.targets.step(ee, goal, people), dtype=np.float64)  # Eqs. 10-13 + the workspace clamp
+        target[2] = max(target[2], TABLE_CLEARANCE_M)  # the table top
+        q_ref = self.reference(ee, target)
+        if q_ref is not None:
+            self.q_ref_raw = q_ref  # else keep the previous joint reference: never command a wrong pose
         self.q_ref = self.filter.step(self.q_ref_raw) if self.filter is not None else self.q_ref_raw  # Eq. 23
         t0 = time.perf_counter()
         try:
@@ -201,6 +212,42 @@ class SimulatedUR5:
             u = safe_stop(self.qdot, self.mpc.config.qddot_max, self.dt)
         self.solve_s += time.perf_counter() - t0
         return u
+
+    def reference(self, ee: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+        """The IK's joint reference for the tool (pointing down) at ``target``: the solution nearest the robot's
+        joints **on the arm's own IK branch** ``branch`` (:func:`~hriml.robot.ur5.ik_branch`: shoulder, wrist, elbow;
+        the start pose's, kept for the task, so an overshoot through a singularity does not change it). A target
+        the branch cannot reach (counted in ``n_unreachable``) is pulled back along the segment from the tool ``ee``
+        to the farthest point the branch reaches (bisection); None when not even the tool's neighbourhood is.
+
+        The nearest solution of all 8 may lie on another branch, radians away (the shoulder turned over, the elbow
+        down): the MPC would then drive the arm through a reconfiguration whose Cartesian path nobody planned,
+        which is not the small step toward the target the potential field asked for (in the static safety trial
+        14 % of the steps, and every capsule contact of the first runs)."""
+        branch = self.branch
+
+        def on_branch(p: np.ndarray) -> np.ndarray | None:
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R_DOWN, p
+            for q in ik(T, q_ref=self.q):  # nearest first
+                b = ik_branch(q)
+                if all(c == 0 or c == d for c, d in zip(branch, b)):
+                    return q
+            return None
+
+        q = on_branch(target)
+        if q is not None:
+            return q
+        self.n_unreachable += 1
+        lo, hi = 0.0, 1.0
+        for _ in range(_BRANCH_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            q_mid = on_branch(ee + mid * (target - ee))
+            if q_mid is not None:
+                lo, q = mid, q_mid
+            else:
+                hi = mid
+        return q
 
     def moving(self, eps: float = 0.02) -> bool:
         return float(np.abs(self.qdot).max()) > eps
