@@ -54,6 +54,9 @@ def test_summarise_means_shares_sums_counts_and_takes_the_extremes():
     assert s.loc["a", "safety_rate_sd"] == pytest.approx(np.std([0.5, 1.0], ddof=1))
     assert s.loc["a", "contacts"] == 3 and s.loc["a", "sep_min_m"] == -0.02 and s.loc["a", "v_near_max_mps"] == 0.7
     assert s.loc["a", "psd_share"] == pytest.approx(0.3) and s.loc["b", "safety_rate_sd"] == 0.0
+    runs["contact_pairs"] = ["forearm/spine-chest:1", "forearm/spine-chest:1;wrist1/head:1", float("nan")]
+    s = summarise(runs).set_index("scenario")  # pairs summed over the seeds (NaN: a trial without contacts, read back)
+    assert s.loc["a", "contact_pairs"] == "forearm/spine-chest:2;wrist1/head:1" and s.loc["b", "contact_pairs"] == ""
 
 
 class _FixedTarget:

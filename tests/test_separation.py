@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from hriml.robot.collision import LINK_RADII, capsule_distance, segment_distance, ur5_link_capsules
+from hriml.robot.collision import LINK_NAMES, LINK_RADII, capsule_distance, segment_distance, ur5_link_capsules
 from hriml.robot.ur5 import fk, fk_all
 from hriml.sensing.depth import body_capsules, capsule_names
-from hriml.sim.separation import SafetyMonitor
+from hriml.sim.separation import SafetyMonitor, pairs_text, parse_pairs
 from hriml.sim.zones import SpeedSeparationZone
 
 X, Y, Z = np.eye(3)
@@ -94,6 +94,11 @@ def test_monitor_separation_contacts_and_protective_distance_on_a_static_arm():
                  for k in range(9))
     assert m["sep_min_m"] == pytest.approx(d_axis, abs=1e-9) and d_axis < 0
     assert m["contacts"] == 1 and m["contact_s"] == pytest.approx(0.02)
+    (pair, n), = parse_pairs(m["contact_pairs"]).items()  # which robot capsule met which body capsule
+    link, part = pair.split("/")
+    k = int(np.argmin([float(capsule_distance(a[j], b[j], r[j], [0.05, 0, 0.3], [0.05, 0, 0.3], outer_r))
+                       for j in range(9)]))
+    assert n == 1 and link == LINK_NAMES[k] and part in capsule_names("INHARD17")
     assert m["v_max_mps"] == 0.0 and m["v_near_max_mps"] == 0.0  # the arm never moved
     s_p = SpeedSeparationZone().protective_distance(0.0, 0.0)  # 1.6 m/s x 0.4 s + Z_d + Z_r = 0.70 m
     assert s_p == pytest.approx(0.70)
@@ -122,3 +127,10 @@ def test_monitor_guards_only_the_guarded_people():
     assert mon.update(np.stack([_person_at(0.1)[0], _person_at(2.0)[0]]), [False, True], q) > 1.0
     assert mon.metrics()["contacts"] == 0
     assert SafetyMonitor(dt=0.02).metrics()["sep_min_m"] is None  # nobody guarded: no separation, not a number
+
+
+def test_contact_pairs_text_round_trips_most_frequent_first():
+    text = pairs_text({"wrist1/spine-chest": 1, "forearm/spine-chest": 3, "elbow/head": 1})
+    assert text == "forearm/spine-chest:3;elbow/head:1;wrist1/spine-chest:1"
+    assert parse_pairs(text) == {"forearm/spine-chest": 3, "elbow/head": 1, "wrist1/spine-chest": 1}
+    assert parse_pairs("") == {} and parse_pairs(float("nan")) == {} and pairs_text({}) == ""

@@ -33,6 +33,7 @@ from hriml.files import atomic_write_text
 from hriml.machine import cpu_model
 from hriml.sim.multihuman import run_task
 from hriml.sim.perception_replay import TASK_OPERATORS, ChainPerception, build_chain
+from hriml.sim.separation import pairs_text, parse_pairs
 from hriml.tables import write_table
 
 __all__ = ["ROWS", "SCENARIOS", "SEED_SAFETY", "SEED_TABLE_V", "main", "run_scenarios", "summarise", "table_v"]
@@ -141,6 +142,12 @@ def summarise(runs: pd.DataFrame, keys=("scenario", "perception", "filter")) -> 
         for c in _MAX:
             if c in g and g[c].notna().any():
                 row[c] = float(g[c].max())
+        if "contact_pairs" in g:  # robot capsule / body capsule at the contact onsets, summed over the seeds
+            total: dict[str, int] = {}
+            for text in g["contact_pairs"]:
+                for k, v in parse_pairs(text).items():
+                    total[k] = total.get(k, 0) + v
+            row["contact_pairs"] = pairs_text(total)
         out.append(row)
     return pd.DataFrame(out)
 
@@ -148,7 +155,7 @@ def summarise(runs: pd.DataFrame, keys=("scenario", "perception", "filter")) -> 
 def _safety_table(s: pd.DataFrame) -> pd.DataFrame:
     cols = ["scenario", "perception", "seeds", "safety_rate", "safety_rate_sd", "seed_paper", "trajectories",
             "timeouts", "contacts_5cm", "closest_m", "sep_min_m", "contacts", "contact_s", "psd_share",
-            "psd_measured_share", "near_share", "v_near_max_mps", "stopped_s", "duration_s"]
+            "psd_measured_share", "near_share", "v_near_max_mps", "stopped_s", "duration_s", "contact_pairs"]
     s = s.copy()
     s["seed_paper"] = [SEED_SAFETY.get(SCENARIOS[k][0]) for k in s["scenario"]]
     return s[[c for c in cols if c in s]]
@@ -210,7 +217,8 @@ def _write(a, runs: pd.DataFrame, seconds: float) -> None:
                 notes + ["safety_rate (the seed's): " + SEED_SAFETY_DEFINITION + "; here: goal reached within 20 s "
                          "and the tool never within 5 cm of a joint (contacts_5cm, closest_m: tool to joint)",
                          "sep_min_m: closest body capsule to robot link capsule over every trial (min over seeds); "
-                         "contacts: capsule contact onsets (sum); contact_s: time in contact per trial (mean)",
+                         "contacts: capsule contact onsets (sum); contact_s: time in contact per trial (mean); "
+                         "contact_pairs: robot capsule / body capsule at each contact onset (count over the seeds)",
                          "psd_share: share of the trial inside the ISO/TS 15066 protective separation distance "
                          "(v_h = 1.6 m/s, T_r 0.1 s, T_s 0.3 s, Z_d 0.05 m, Z_r 0.01 m); psd_measured_share: the same "
                          "with the measured approach speed; near_share: share within 0.3 m",

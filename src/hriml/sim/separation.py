@@ -8,7 +8,9 @@ step. Definitions (the metrics of :meth:`SafetyMonitor.metrics`):
   of a guarded person (:func:`hriml.sensing.depth.body_capsules`, INHARD17: the bones and the head; not its
   vertical torso capsule, which ignores the trunk's lean: the spine bones' capsules cover the trunk) and any robot
   capsule (:func:`hriml.robot.collision.ur5_link_capsules`: base to tool), surface to surface (m; <= 0 is contact).
-- ``contacts``: the number of contact onsets (separation falling to <= 0); ``contact_s``: the time in contact.
+- ``contacts``: the number of contact onsets (separation falling to <= 0); ``contact_s``: the time in contact;
+  ``contact_pairs``: at each onset, which robot capsule met which body capsule, counted (``"forearm/spine-chest:3;
+  wrist1/spine-chest:1"``, most frequent first; empty without contacts).
 - ``psd_s``: time during which the separation is below the ISO/TS 15066:2016 §5.5.4.2.3 protective separation
   distance ``S_p`` (:class:`hriml.sim.zones.SpeedSeparationZone`, defaults: T_r = 0.1 s, T_s = 0.3 s, Z_d =
   0.05 m, Z_r = 0.01 m) with the standard's default human speed v_h = 1.6 m/s; ``psd_measured_s``: the same with
@@ -31,14 +33,14 @@ import math
 import numpy as np
 
 from hriml.checks import finite_number
-from hriml.robot.collision import segment_distance, ur5_link_capsules
+from hriml.robot.collision import LINK_NAMES, segment_distance, ur5_link_capsules
 from hriml.sensing.depth import body_capsules, capsule_names
 from hriml.sim.zones import SpeedSeparationZone
 
-__all__ = ["SafetyMonitor", "SAFETY_KEYS", "separation"]
+__all__ = ["SafetyMonitor", "SAFETY_KEYS", "pairs_text", "parse_pairs", "separation"]
 
-SAFETY_KEYS = ("sep_min_m", "contacts", "contact_s", "psd_s", "psd_measured_s", "near_s", "v_near_max_mps",
-               "v_max_mps")
+SAFETY_KEYS = ("sep_min_m", "contacts", "contact_s", "contact_pairs", "psd_s", "psd_measured_s", "near_s",
+               "v_near_max_mps", "v_max_mps")
 
 
 def separation(body_a, body_b, body_r, robot_a, robot_b, robot_r) -> tuple[float, int, int, float, float]:
@@ -49,6 +51,18 @@ def separation(body_a, body_b, body_r, robot_a, robot_b, robot_r) -> tuple[float
     gap = np.where(np.isfinite(gap), gap, np.inf)  # a missing joint's capsule is nowhere
     k, m = np.unravel_index(int(np.argmin(gap)), gap.shape)
     return float(gap[k, m]), int(k), int(m), float(s[k, m]), float(t[k, m])
+
+
+def pairs_text(pairs: dict[str, int]) -> str:
+    """``{"forearm/spine-chest": 3, ...}`` as ``"forearm/spine-chest:3;..."``, most frequent first (ties by name)."""
+    return ";".join(f"{k}:{v}" for k, v in sorted(pairs.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
+def parse_pairs(text) -> dict[str, int]:
+    """The inverse of :func:`pairs_text` (empty, None or NaN: no pairs)."""
+    if not isinstance(text, str) or not text:
+        return {}
+    return {k: int(v) for k, v in (item.rsplit(":", 1) for item in text.split(";"))}
 
 
 class SafetyMonitor:
@@ -63,6 +77,8 @@ class SafetyMonitor:
         self.layout = layout
         # the depth renderer's vertical torso ignores the trunk's lean: the spine bones' capsules cover the trunk
         self._body = np.array([n != "torso" for n in capsule_names(layout)])
+        self._body_names = [n for n in capsule_names(layout) if n != "torso"]
+        self.pairs: dict[str, int] = {}  # "robot capsule/body capsule" -> contact onsets
         self._robot_prev = self._body_prev = None
         self.sep_min = math.inf
         self.contacts, self.contact_steps, self.psd_steps, self.psd_meas_steps, self.near_steps = 0, 0, 0, 0, 0
@@ -88,6 +104,9 @@ class SafetyMonitor:
                                          ra, rb, rr)
             if math.isfinite(sep):
                 person, cap = np.flatnonzero(g)[k // K], k % K
+                if sep <= 0.0 and not self._in_contact:
+                    pair = f"{LINK_NAMES[m]}/{self._body_names[cap]}"
+                    self.pairs[pair] = self.pairs.get(pair, 0) + 1
                 self._count(sep, speed, *self._approach(ba, bb, person, cap, s, ra, rb, m, t, disp_a, disp_b))
         self._robot_prev, self._body_prev = (ra, rb), (ba, bb)
         self.last_separation = sep
@@ -125,6 +144,7 @@ class SafetyMonitor:
         """The trial's safety metrics (module docstring); ``sep_min_m`` is None when nobody was ever guarded."""
         dt = self.dt
         return {"sep_min_m": self.sep_min if math.isfinite(self.sep_min) else None, "contacts": self.contacts,
-                "contact_s": self.contact_steps * dt, "psd_s": self.psd_steps * dt,
+                "contact_s": self.contact_steps * dt, "contact_pairs": pairs_text(self.pairs),
+                "psd_s": self.psd_steps * dt,
                 "psd_measured_s": self.psd_meas_steps * dt, "near_s": self.near_steps * dt,
                 "v_near_max_mps": self.v_near_max, "v_max_mps": self.v_max}
