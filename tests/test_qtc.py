@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hriml.qsr.qtc import QTCChain, qtc_states, reference_trace
+from hriml.qsr.qtc import OnlineQTC, QTCChain, qtc_states, reference_trace
 from hriml.qsr.states import all_states
 
 DATA = Path(__file__).parent / "data" / "qtc_reference"
@@ -33,11 +34,12 @@ def test_all_reference_files_present():
     assert {f.split("_", 2)[1] for f in REFERENCE_FILES} == {"qtcbs", "qtccs", "qtcbcs"}
 
 
+@pytest.mark.parametrize("strands_arithmetic", [False, True])
 @pytest.mark.parametrize("name", REFERENCE_FILES)
-def test_matches_strands_reference(name):
+def test_matches_strands_reference(name, strands_arithmetic):
     qsr, option = Path(name).stem[len("data1_") :].split("_", 1)
     expected = json.loads((DATA / name).read_text())
-    assert reference_trace(CSV, qsr, OPTIONS[option]) == expected
+    assert reference_trace(CSV, qsr, OPTIONS[option], strands_arithmetic=strands_arithmetic) == expected
 
 
 def _walk(n=400, seed=1):
@@ -231,3 +233,60 @@ def test_online_qtc_gives_the_offline_chain_sample_by_sample():
             online = OnlineQTC(0.1, validate=validate, collapse=collapse)
             got = np.concatenate([online.push(a, b) for a, b in zip(k, l)])
             np.testing.assert_array_equal(got, ref.states)
+
+
+def _strands_step(k0, k1, l0, l1, q):
+    """One QTC_C state the way the STRANDS library's ``_create_qtc_representation`` reaches it, one step in
+    scalar floats: the double cross is four construction points, the ends of the line through k0 and l0
+    extended by half their distance on both sides and of the perpendiculars through k0 and l0 (k0 + (l0 - k0)
+    turned by +90 deg, both shifted back by half of that); each new position is tested against a directed line
+    by ``(p - a) x (b - a)`` and by its distance ``|det| / |b - a|`` (``numpy.linalg.det``) > q."""
+
+    def test(p, a, b, side=False):
+        s = (p[0] - a[0]) * (b[1] - a[1]) - (b[0] - a[0]) * (p[1] - a[1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dist = abs(np.linalg.det(np.array([[b[0] - a[0], b[1] - a[1]], [p[0] - a[0], p[1] - a[1]]])))
+            dist = dist / math.sqrt((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2)
+        r = -1 if (s > 0 and dist > q) else 1 if (s < 0 and dist > q) else 0
+        return -r if side else r
+
+    d = (l0[0] - k0[0], l0[1] - k0[1])
+    ext_k = (k0[0] + (k0[0] - l0[0]) / 2, k0[1] + (k0[1] - l0[1]) / 2)
+    ext_l = (l0[0] + (l0[0] - k0[0]) / 2, l0[1] + (l0[1] - k0[1]) / 2)
+    end = (k0[0] + -d[1], k0[1] + d[0])
+    half = ((k0[0] - end[0]) / 2, (k0[1] - end[1]) / 2)
+    pk = ((k0[0] + half[0], k0[1] + half[1]), (end[0] + half[0], end[1] + half[1]))
+    pl = tuple((x + d[0], y + d[1]) for x, y in pk)
+    return [test(k1, *pk), test(l1, pl[1], pl[0]), test(k1, ext_k, ext_l, True), test(l1, ext_l, ext_k, True)]
+
+
+def test_still_agent_gets_zero_unless_strands_arithmetic():
+    # k stays exactly at a point that is not a whole number while l walks at random: the calculus gives k's
+    # symbols (a, c) 0; STRANDS' construction lines leave ~1e-16 of rounding that a threshold of 0 keeps
+    rng = np.random.default_rng(4)
+    n = 300
+    l = np.cumsum(rng.normal(0, 0.3, (n, 2)), axis=0) + [2.3, -1.7]  # noqa: E741
+    k = np.tile([0.37, 1.91], (n, 1))
+    default = _states(k, l)
+    strands = _states(k, l, strands_arithmetic=True)
+    assert (default.states[:, [0, 2]] == 0).all()
+    assert (strands.states[:, [0, 2]] != 0).mean() > 0.05  # the library's + and - from noise
+    expected = [_strands_step(k[i], k[i + 1], l[i], l[i + 1], 0.0) for i in range(n - 1)]
+    np.testing.assert_array_equal(strands.states, expected)
+    # l moves: its symbols are the same either way; a threshold above the rounding removes k's noise too
+    np.testing.assert_array_equal(strands.states[:, [1, 3]], default.states[:, [1, 3]])
+    np.testing.assert_array_equal(_states(k, l, strands_arithmetic=True, quantisation_threshold=1e-9).states,
+                                  _states(k, l, quantisation_threshold=1e-9).states)
+
+
+def test_strands_arithmetic_with_a_threshold_and_online():
+    rng = np.random.default_rng(5)
+    k = np.cumsum(rng.normal(0, 0.1, (200, 2)), axis=0)
+    l = np.cumsum(rng.normal(0, 0.1, (200, 2)), axis=0) + 1.0  # noqa: E741
+    k[50:80] = k[50]  # a still spell
+    got = _states(k, l, strands_arithmetic=True, quantisation_threshold=0.05).states
+    expected = [_strands_step(k[i], k[i + 1], l[i], l[i + 1], 0.05) for i in range(len(k) - 1)]
+    np.testing.assert_array_equal(got, expected)
+    ref = qtc_states(k, l, "qtcc", strands_arithmetic=True)
+    online = OnlineQTC(strands_arithmetic=True)
+    np.testing.assert_array_equal(np.concatenate([online.push(a, b) for a, b in zip(k, l)]), ref.states)

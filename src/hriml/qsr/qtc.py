@@ -29,6 +29,18 @@ Python-2 era, not on PyPI) cannot be installed here; its ``qsr_qtc_*_simplified`
 these semantics follow, and ``tests/test_qtc.py`` compares :func:`reference_trace` with its expected
 outputs (``tests/data/qtc_reference/``) line for line. Everything is vectorised in NumPy, including the
 insertion of intermediate states; ``hriml-bench qtc`` (:mod:`hriml.bench.qtc`) times 10,000-step chains.
+
+Still agents: one known difference from STRANDS. The library builds the double cross from end points of
+rotated and translated construction lines and tests the new positions against them; the rounding of that
+construction (about 1e-16 m) does not vanish for an agent that stays exactly where it was, and with a
+quantisation threshold of 0 such an agent gets a ``+`` or ``-`` distance or side symbol at random (for about a
+quarter of the symbols of a still agent beside a random walk). Here the products are taken from the positions
+directly, so it gets 0, which is what the calculus means (real walkers stand still: ETH's annotations repeat a
+position 1,535 times). The 24 reference files do not show the difference (their positions are whole numbers).
+``strands_arithmetic=True`` reproduces the library's arithmetic, rounding included (its determinant through
+``numpy.linalg.det``, so on the same NumPy and LAPACK), for users who compare chains with a STRANDS pipeline.
+With a quantisation threshold above the rounding (1e-9 m is enough) the two agree but for a move that lies
+within a rounding error of the threshold itself.
 """
 
 from __future__ import annotations
@@ -151,6 +163,38 @@ def _raw_states(k: np.ndarray, lp: np.ndarray, q: float) -> np.ndarray:
     return np.where(moved, np.sign(values), 0.0).astype(np.int8)
 
 
+def _side_of_line(p: np.ndarray, a: np.ndarray, b: np.ndarray, q: float) -> np.ndarray:
+    """STRANDS' test of points ``p`` against the directed lines ``a -> b`` (all ``(N, 2)``), in its arithmetic:
+    -1 where ``(p - a) x (b - a)`` (written out as it computes it) is > 0, +1 where < 0, each only where the
+    distance ``|det[b - a; p - a]| / |b - a|`` (LAPACK's determinant, as ``numpy.linalg.det`` gives it)
+    exceeds ``q``; else 0 (also where the line has no length: 0 / 0)."""
+    test = (p[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]) - (b[:, 0] - a[:, 0]) * (p[:, 1] - a[:, 1])
+    u = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dist = np.abs(np.linalg.det(np.stack([u, p - a], axis=1))) / np.sqrt(u[:, 0] * u[:, 0] + u[:, 1] * u[:, 1])
+    moved = dist > q  # NaN compares False
+    return np.where(moved & (test > 0), -1, np.where(moved & (test < 0), 1, 0))
+
+
+def _raw_states_strands(k: np.ndarray, lp: np.ndarray, q: float) -> np.ndarray:
+    """:func:`_raw_states` in the STRANDS library's arithmetic: the double cross is built as end points of
+    construction lines (the line through both previous positions, extended by half their distance on each
+    side; through each of them a perpendicular segment as long as their distance, made by turning and shifting
+    points), and each agent's new position is tested against them. The results equal :func:`_raw_states` except where a
+    quantity is exactly 0 there: the construction leaves about 1e-16 of rounding, so an agent that stays
+    exactly still gets a ``+`` or ``-`` with a quantisation threshold of 0 instead of 0."""
+    pk, pl, kn, ln = k[:-1], lp[:-1], k[1:], lp[1:]
+    ext_k, ext_l = pk + (pk - pl) / 2, pl + (pl - pk) / 2  # the connecting line, extended
+    d = pl - pk
+    rot = np.column_stack([pk[:, 0] + -d[:, 1], pk[:, 1] + d[:, 0]])  # pk + d turned by +90 deg
+    half = (pk - rot) / 2
+    perp_k0, perp_k1 = pk + half, rot + half  # the perpendicular through pk
+    perp_l0, perp_l1 = perp_k0 + d, perp_k1 + d  # ... through pl
+    cols = (_side_of_line(kn, perp_k0, perp_k1, q), _side_of_line(ln, perp_l1, perp_l0, q),
+            -_side_of_line(kn, ext_k, ext_l, q), -_side_of_line(ln, ext_l, ext_k, q))
+    return np.stack(cols, axis=1).astype(np.int8)
+
+
 def _collapse(states: np.ndarray, is_b: np.ndarray) -> np.ndarray:
     """Boolean mask of the states to keep: the first and each one that differs from the one before."""
     keep = np.ones(states.shape[0], dtype=bool)
@@ -199,6 +243,7 @@ def qtc_states(
     validate: bool = True,
     collapse: bool = True,
     timestamps: np.ndarray | None = None,
+    strands_arithmetic: bool = False,
 ) -> QTCChain:
     """The QTC chain of agents k and l.
 
@@ -211,12 +256,15 @@ def qtc_states(
     :param validate: insert intermediate states so that transitions respect the conceptual neighbourhood.
     :param collapse: drop each state equal to the one before it (STRANDS ``no_collapse=False``).
     :param timestamps: ``(T,)`` strictly increasing times of the frames; default ``0, 1, ..., T - 1``.
+    :param strands_arithmetic: compute the symbols as the STRANDS library does, rounding included (module
+        docstring, "Still agents"): for comparing chains with a STRANDS pipeline. The default gives an agent
+        that stays exactly still 0 where STRANDS gives float noise a sign.
     :return: the chain; before collapse and validate it has ``T - 1`` states.
     :raises ValueError: on wrong shapes, lengths, non-finite values, non-increasing timestamps, a threshold
         that is not a finite number >= 0 (string, bool, None, NaN, negative) or an unknown variant.
     """
     kp, lp, t, q, dist = _check_inputs(k, l, variant, quantisation_threshold, distance_threshold, timestamps)
-    states = _raw_states(kp, lp, q)
+    states = (_raw_states_strands if strands_arithmetic else _raw_states)(kp, lp, q)
     stamps = t[1:]
     steps = states.shape[0]
     if variant == "qtcb":
@@ -256,7 +304,7 @@ def _read_two_agent_csv(csv_path) -> tuple[list[str], np.ndarray, np.ndarray]:
     return names, pos[:, :2], pos[:, 2:]
 
 
-def reference_trace(csv_path, qsr: str, options: dict) -> list[str]:
+def reference_trace(csv_path, qsr: str, options: dict, strands_arithmetic: bool = False) -> list[str]:
     """The STRANDS QSR-library test output for a two-agent CSV, one string per timestamp and pair.
 
     Strings are ``"<t>,<o1>,<o2>,{'<qsr>': '<state>'}"`` sorted by timestamp, then by ``"o1,o2"``.
@@ -265,7 +313,7 @@ def reference_trace(csv_path, qsr: str, options: dict) -> list[str]:
     (1.22) and ``qsrs_for`` (a list of ordered name pairs; default both orders). Frame ``i`` (from 0) has
     timestamp ``i + 1``. States are numbered ``1, 2, ...`` along each processed chain, except with
     ``validate`` off and ``no_collapse`` on, where each carries its later frame's timestamp as a float
-    (``"2.0"``), as STRANDS writes them.
+    (``"2.0"``), as STRANDS writes them. ``strands_arithmetic`` is :func:`qtc_states`'s.
     """
     if qsr not in QSR_NAMES:
         raise ValueError(f"reference_trace: qsr must be one of {tuple(QSR_NAMES)}, got {qsr!r}")
@@ -291,6 +339,7 @@ def reference_trace(csv_path, qsr: str, options: dict) -> list[str]:
             validate=validate,
             collapse=not no_collapse,
             timestamps=frame_times,
+            strands_arithmetic=strands_arithmetic,
         )
         float_times = no_collapse and not validate
         for i, (state, stamp) in enumerate(zip(chain.strings(), chain.timestamps.tolist())):
@@ -307,11 +356,14 @@ class OnlineQTC:
 
     :meth:`push` takes the agents' positions at the next sample and returns the new states (int8 ``(n, 4)``,
     ``n`` 0 to 2: nothing when collapse drops a repeat, two when validate inserts an intermediate state).
+    ``strands_arithmetic`` is :func:`qtc_states`'s.
     """
 
-    def __init__(self, quantisation_threshold: float = 0.0, validate: bool = True, collapse: bool = True):
+    def __init__(self, quantisation_threshold: float = 0.0, validate: bool = True, collapse: bool = True,
+                 strands_arithmetic: bool = False):
         self.q = _threshold("OnlineQTC", "quantisation_threshold", quantisation_threshold)
         self.validate, self.collapse = bool(validate), bool(collapse)
+        self._raw = _raw_states_strands if strands_arithmetic else _raw_states
         self._prev: np.ndarray | None = None  # (2, 2): k, l at the last sample
         self._last: np.ndarray | None = None  # the last state kept before validate's insertions
 
@@ -321,7 +373,7 @@ class OnlineQTC:
         prev, self._prev = self._prev, cur
         if prev is None:
             return np.zeros((0, 4), dtype=np.int8)
-        s = _raw_states(np.stack([prev[0], cur[0]]), np.stack([prev[1], cur[1]]), self.q)[0]
+        s = self._raw(np.stack([prev[0], cur[0]]), np.stack([prev[1], cur[1]]), self.q)[0]
         last, out = self._last, [s]
         if last is not None and self.collapse and (s == last).all():
             return np.zeros((0, 4), dtype=np.int8)
