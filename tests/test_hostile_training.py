@@ -201,7 +201,7 @@ def test_sigterm_saves_last_and_the_run_resumes(tmp_path):
                             cwd=tmp_path, env=_env(tmp_path),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        deadline = time.monotonic() + 240
+        deadline = time.monotonic() + 600  # a loaded 2-core machine took over 240 s to step 50
         while not last.exists() and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.1)  # the first cadence save: the run is in its training loop
         proc.send_signal(signal.SIGTERM)
