@@ -21,6 +21,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "cold-start": ("cold_start", "a fresh process: load an exported forecaster, --help times -> experiments/runtime/"),
     "replay": ("replay_speed", "simulation speed of a 60 s scenario on one core -> experiments/replay_speed/"),
     "mpc": ("mpc", "joint MPC (PANOC + ALM) solve time per step, vs OSQP -> experiments/mpc/"),
+    "mpc-tracking": ("mpc_tracking", "joint MPC presets tracking a moving reference vs the offline bound (OSQP) "
+                                     "-> experiments/mpc/"),
     "pose3d": ("pose3d", "multi-person perception per frame: CNN, association, tracker "
                          "-> experiments/pose3d_runtime/"),
     "humanoid": ("humanoid_table2", "seed 001 Table 2: humanoid arm angles vs landmark sources "

@@ -4,8 +4,9 @@ augmented-Lagrangian (ALM) loop, batched over joints with NumPy.
 The problem, per joint. The seed's weights are diagonal (``Q = diag(10, 4)`` on ``[q - q_ref, qdot - qdot_ref]``,
 ``R = 2``), the joints are independent double integrators and the constraints are per joint, so Eq. 19 has no
 coupling once the reference is in joint space — as in Fig. 7, where IK turns the end-effector goal into
-per-joint errors e_i. (Eq. 19's terminal constraint ``f_kin(q_N) = T_goal`` is the one coupling term; it is
-not imposed here: with N = 4 stages it is infeasible for any goal further than a few tenths of a radian.)::
+per-joint errors e_i. (Eq. 19's terminal constraint ``f_kin(q_N) = T_goal`` becomes ``q_N = q_ref,N`` per joint
+once IK has run. The seed preset does not impose it — with N = 4 stages of 0.16 s it is infeasible from rest
+for any goal further than ~0.6 rad; the tracking presets add it, "Terminal constraint" below.)::
 
     x = [q, qdot],  u = qddot                                                          (Eq. 17)
     q_{k+1} = q_k + qdot_k ts + 1/2 u_k ts^2,   qdot_{k+1} = qdot_k + u_k ts              (Eq. 18, exact ZOH)
@@ -46,10 +47,53 @@ limit. That joint's velocity bound at stage k is then relaxed to ``max(qdot_max,
 ``qddot_max`` until the joint is back within the limit. ``MPCSolution.relaxed`` marks such joints and
 :meth:`JointMPC.step` warns (``RuntimeWarning``) when it returns their command. Starts with
 ``qdot_max < |qdot_0| <= qdot_max + ts qddot_max`` need no relaxation (stage 1 is reachable).
+
+Presets (:data:`PRESETS`, :func:`preset`, ``MPCConfig.from_name``, ``JointMPC("tracking")``). ``"seed"`` is
+``MPCConfig()``, §5.5 as printed, unchanged bit for bit by every option below (all default off).
+``"tracking"`` combines the options that make the loop follow a moving reference (issue 17): a long horizon
+of 20 ms stages (one per control period, so a preview of the reference lines up with the stages) with move
+blocking, retuned Q, R, the ramp reference for point references, and the ``"ssn"`` inner solver; its structure
+and weights were chosen on tuning references only (``hriml-bench mpc-tracking``, ``experiments/mpc/README.md``,
+where the terminal cost came out as no help at this horizon). ``"tracking_hard"`` is the same with the hard
+terminal constraint (and the default ``terminal_weight`` as its fallback's cost).
+
+Terminal constraint (``terminal``): ``"none"`` (the seed); ``"soft"``: the terminal cost
+``terminal_weight (q_N - r_N)^2`` added to l_N (Eq. 19's constraint as a penalty; ``Q_N``, default Q, is
+l_N's own weight); ``"hard"``: the equality ``q_N = r_N`` as one more ALM row ``F(u) = q_N(u) - r_N in {0}``
+(Algorithm 3 treats it like the velocity rows), on top of the soft cost (which is zero wherever the equality
+holds). Before each solve the interval of ``q_N`` that admissible moves reach is computed in closed form
+(:meth:`JointMPC.terminal_reach`); where ``r_N`` is outside it (or within 1e-6 rad of its edge) no admissible
+move sequence satisfies the equality, and that joint is solved with the soft terminal cost alone: the
+documented fallback, the soft preset's own solution. ``MPCSolution.terminal_infeasible`` flags such joints on
+every solve, and :meth:`JointMPC.step` warns (``RuntimeWarning``, naming the preset, the joints and the state)
+once per controller (again after :meth:`JointMPC.reset`).
+
+Move blocking (``blocks``): the N stage accelerations are ``u E'`` for ``n_moves = len(blocks)`` decisions,
+each held over a block of consecutive stages (:func:`block_matrix`). Within a block qdot is linear in k, so the
+velocity bound holds at every stage iff it holds at the block's two ends: the ALM's velocity rows are the block
+ends (every stage without blocking, the seed). Long horizons then cost few decisions and rows.
+
+References: a point ``q_ref`` (M,) is held over the horizon (``reference="hold"``, the seed's ``x_ref``) or
+extrapolated at ``qdot_ref`` (``"ramp"``: ``r_k = q_ref + k ts qdot_ref``); a trajectory (M, N + 1) at the
+stage times — a preview, e.g. a forecast of the wrist — is used as given, whatever ``reference`` says.
+
+Inner solver (``inner``): ``"panoc"`` (the seed's, above) or ``"ssn"``, for the stiff problems of long
+horizons with a large Q / R (condition numbers of H ~1e5-1e6: PANOC's projected-gradient fallback crawls and
+its Newton direction's line search keeps failing where many box components change at once). With ``"ssn"`` the
+box on u becomes ALM rows as well, and the same Algorithm 3 runs with an unconstrained inner problem minimised
+by semismooth Newton with an exact line search on the piecewise quadratic (QPALM's inner method: B. Hermans,
+A. Themelis, P. Patrinos, Math. Prog. Comp. 2022). Before the ALM, the active set of the warm start (the signs
+of its multipliers) is tried directly: the KKT system on that set (``G_A H^-1 G_A'``, precomputed ``H^-1``)
+gives the optimum exactly when every row holds and every multiplier has the right sign; up to
+``_KKT_TRIES`` primal-dual active-set corrections follow (violated rows join, wrong-signed ones leave), and only
+the joints still unsolved run the ALM, whose result is then solved exactly on its active set the same way
+(OSQP's polishing). Most 50 Hz steps end at the first or second KKT solve (``outer_iters`` 0). Both inner
+solvers reach the same optimum (``tests/test_mpc_tracking.py``); the applied u is clipped to the box exactly.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from collections.abc import Callable
@@ -69,6 +113,9 @@ __all__ = [
     "rollout",
     "simulate",
     "horizon_matrices",
+    "block_matrix",
+    "PRESETS",
+    "preset",
 ]
 
 if hasattr(np, "vecdot"):  # NumPy >= 2.0: one gufunc call per row-wise dot product
@@ -92,6 +139,11 @@ class MPCConfig:
     contracts the multiplier error by about ``1 / (1 + c ts^2 / lambda(H))`` per outer iteration, ~0.02 at
     c = 1e4 but ~0.95 at c = 10 (measured: ~1.2-1.4 outer iterations per warm-started step at 1e4).
     ``direction``: ``"lbfgs"`` (memory ``lbfgs_memory``) or ``"newton"`` (module docstring).
+
+    The tracking options, all off by default (the seed), are in the module docstring: ``Q_N`` (l_N's weights,
+    default Q), ``terminal`` (``"none"`` / ``"soft"`` / ``"hard"``) and ``terminal_weight``, ``blocks`` (move
+    blocking: stage counts adding up to ``horizon``), ``reference`` (``"hold"`` / ``"ramp"``) and ``inner``
+    (``"panoc"`` / ``"ssn"``).
     """
 
     horizon: int = 4
@@ -110,6 +162,27 @@ class MPCConfig:
     penalty_factor: float = 2.0
     decrease: float = 0.75
     penalty_max: float = 1e9
+    Q_N: tuple[float, float] | None = None
+    terminal: str = "none"
+    terminal_weight: float = 1e3
+    blocks: tuple[int, ...] | None = None
+    reference: str = "hold"
+    inner: str = "panoc"
+
+    @classmethod
+    def from_name(cls, name: str) -> MPCConfig:
+        """The named preset (:func:`preset`)."""
+        return preset(name)
+
+    @property
+    def preset_name(self) -> str | None:
+        """The name of the preset this config equals (:data:`PRESETS`), else ``None``."""
+        return next((k for k, v in PRESETS.items() if v == self), None)
+
+    @property
+    def n_moves(self) -> int:
+        """The number of decisions per joint: one per block of stages (``blocks``), else one per stage."""
+        return self.horizon if self.blocks is None else len(self.blocks)
 
     def __post_init__(self):
         for name in ("horizon", "max_outer", "max_inner", "lbfgs_memory"):
@@ -128,6 +201,47 @@ class MPCConfig:
             raise ValueError(f"MPCConfig: Q must be (position weight, velocity weight), got {self.Q!r}")
         for i, w in enumerate(self.Q):
             finite_number(f"MPCConfig: Q[{i}]", w, low=0.0)
+        self._check_tracking_fields()
+
+    def _check_tracking_fields(self):
+        if self.Q_N is not None:
+            if not isinstance(self.Q_N, (tuple, list)) or len(self.Q_N) != 2:
+                raise ValueError(f"MPCConfig: Q_N must be None or (position weight, velocity weight), got {self.Q_N!r}")
+            for i, w in enumerate(self.Q_N):
+                finite_number(f"MPCConfig: Q_N[{i}]", w, low=0.0)
+        if self.terminal not in ("none", "soft", "hard"):
+            raise ValueError(f"MPCConfig: terminal must be 'none', 'soft' or 'hard', got {self.terminal!r}")
+        finite_number("MPCConfig: terminal_weight", self.terminal_weight, low=0.0)
+        if self.inner not in ("panoc", "ssn"):
+            raise ValueError(f"MPCConfig: inner must be 'panoc' or 'ssn', got {self.inner!r}")
+        if self.reference not in ("hold", "ramp"):
+            raise ValueError(f"MPCConfig: reference must be 'hold' or 'ramp', got {self.reference!r}")
+        if self.blocks is not None:
+            b = self.blocks
+            if (not isinstance(b, (tuple, list)) or not b or any(not isinstance(n, (int, np.integer))
+                                                               or isinstance(n, bool) or n < 1 for n in b)):
+                raise ValueError(f"MPCConfig: blocks must be None or a tuple of integers >= 1, got {b!r}")
+            if sum(b) != self.horizon:
+                raise ValueError(f"MPCConfig: blocks must add up to horizon = {self.horizon}, got {b!r} "
+                                 f"(sum {sum(b)})")
+
+
+#: The named configurations (module docstring, "Presets"): ``preset(name)`` / ``MPCConfig.from_name(name)``.
+PRESETS: dict[str, MPCConfig] = {
+    "seed": MPCConfig(),
+    # chosen by hriml-bench mpc-tracking's tuning on seeds 100-104 (experiments/mpc/tuning.md), never the test seeds
+    "tracking": MPCConfig(horizon=75, ts=0.02, blocks=(1, 1, 1, 2, 3, 4, 6, 8, 12, 16, 21), Q=(1000.0, 0.1),
+                          R=1e-3, terminal="none", reference="ramp", inner="ssn", penalty0=1e6),
+}
+PRESETS["tracking_hard"] = dataclasses.replace(PRESETS["tracking"], terminal="hard")
+
+
+def preset(name: str) -> MPCConfig:
+    """The :class:`MPCConfig` of a named preset: ``"seed"`` (§5.5 as printed, the default) or ``"tracking"``
+    / ``"tracking_hard"`` (module docstring, "Presets")."""
+    if name not in PRESETS:
+        raise ValueError(f"hriml.robot.mpc.preset: unknown preset {name!r}; expected one of {sorted(PRESETS)}")
+    return PRESETS[name]
 
 
 @dataclass
@@ -141,6 +255,11 @@ class MPCSolution:
     rows); ``converged``: every row met ``tol`` and ``opt_tol`` within the limits; ``seconds``: wall time of
     the call. ``multipliers`` (M, N) and ``penalty`` (M,) are the ALM state (warm starts), ``relaxed`` (M,)
     marks rows whose start was infeasible (module docstring), ``joint_converged`` (M,) the per-row flags.
+    ``u`` has one column per move (``config.n_moves``: fewer than N with move blocking). ``terminal_infeasible``
+    (M,): with ``terminal="hard"``, the rows whose terminal equality was out of reach and were solved with the
+    soft terminal cost instead (module docstring, "Terminal constraint"); ``None`` for the other modes. With
+    ``inner="ssn"`` the multipliers have a column per box row too, and ``outer_iters`` is 0 when the KKT
+    solves on the warm start's active set already gave the optimum.
     """
 
     u: np.ndarray
@@ -155,6 +274,7 @@ class MPCSolution:
     penalty: np.ndarray = field(repr=False)
     relaxed: np.ndarray = field(repr=False)
     joint_converged: np.ndarray = field(repr=False)
+    terminal_infeasible: np.ndarray | None = field(default=None, repr=False)
     _memory: _LBFGSMemory | None = field(default=None, repr=False)
 
 
@@ -173,6 +293,14 @@ def horizon_matrices(horizon: int, ts: float) -> tuple[np.ndarray, np.ndarray]:
     j = np.arange(horizon)[None, :]
     below = j < k
     return np.where(below, ts * ts * (k - j - 0.5), 0.0), np.where(below, ts, 0.0)
+
+
+def block_matrix(horizon: int, blocks: tuple[int, ...] | None) -> np.ndarray:
+    """``E`` (N, n_moves): stage k's acceleration is ``(u_blocks E')_k`` — move blocking holds one decision over
+    each block of consecutive stages (``blocks`` their lengths); ``None``: the identity (one move per stage)."""
+    if blocks is None:
+        return np.eye(horizon)
+    return np.repeat(np.eye(len(blocks)), blocks, axis=0)
 
 
 def rollout(q, qdot, u, ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -219,6 +347,24 @@ def _vector(what: str, value, n: int | None) -> np.ndarray:
     return x
 
 
+def _reference(what: str, value, M: int, N: int, like: np.ndarray | None = None) -> np.ndarray:
+    """A point reference (M,) or a trajectory over the stages 0..N, (M, N + 1); ``qdot_ref`` (``like`` the
+    checked ``q_ref``) is a point or a trajectory with ``q_ref``'s shape."""
+    try:
+        x = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"JointMPC: {what} must be a numeric array ({e})") from None
+    if x.ndim == 2:
+        if x.shape != (M, N + 1) or (like is not None and like.ndim != 2):
+            want = f"({M}, {N + 1}) (stages 0..N)" if like is None or like.ndim == 2 else f"({M},) like q_ref"
+            raise ValueError(f"JointMPC: {what} must have shape ({M},) or {want}; got {x.shape}")
+        if not np.isfinite(x).all():
+            i, k = (int(v[0]) for v in np.nonzero(~np.isfinite(x)))
+            raise ValueError(f"JointMPC: {what}[{i}, {k}] is not finite ({x[i, k]!r})")
+        return x
+    return _vector(what, x, M)
+
+
 class JointMPC:
     """The seed's joint MPC (§4.2) for ``n_joints`` independent joints, solved by PANOC + ALM (module docstring).
 
@@ -227,36 +373,63 @@ class JointMPC:
     ``solve_batch`` solves any number of independent single-joint problems in one call.
     """
 
-    def __init__(self, config: MPCConfig | None = None, n_joints: int = 6):
-        self.config = cfg = config if config is not None else MPCConfig()
+    def __init__(self, config: MPCConfig | str | None = None, n_joints: int = 6):
+        self.config = cfg = preset(config) if isinstance(config, str) else (
+            config if config is not None else MPCConfig())
         if not isinstance(cfg, MPCConfig):
             raise ValueError(f"JointMPC: config must be an MPCConfig, got {type(config).__name__}")
         if not isinstance(n_joints, (int, np.integer)) or isinstance(n_joints, bool) or n_joints < 1:
             raise ValueError(f"JointMPC: n_joints must be an integer >= 1, got {n_joints!r}")
         self.n_joints = int(n_joints)
         N = cfg.horizon
-        self.A, self.B = horizon_matrices(N, cfg.ts)
-        qp, qv = float(cfg.Q[0]), float(cfg.Q[1])
-        # f(u) = 1/2 u H u' + p u' + f0 per joint, grad f = u H + p
-        self.H = 2.0 * (qp * self.A.T @ self.A + qv * self.B.T @ self.B + cfg.R * np.eye(N))
+        self.E = block_matrix(N, cfg.blocks)  # move blocking: u_stages = u E'
+        A0, B0 = horizon_matrices(N, cfg.ts)
+        self.A, self.B = A0 @ self.E, B0 @ self.E  # q_k, qdot_k (k = 1..N) as functions of the moves
+        wq, wv = self._stage_weights()
+        # f(u) = 1/2 u H u' + p u' + f0 per joint, grad f = u H + p (Eq. 21 with Q_N and the terminal cost)
+        self.H = 2.0 * ((self.A.T * wq) @ self.A + (self.B.T * wv) @ self.B + cfg.R * (self.E.T @ self.E))
         self._Lf = float(np.linalg.eigvalsh(self.H)[-1])
-        self._LB = float(np.linalg.eigvalsh(self.B.T @ self.B)[-1])
-        self._pA = 2.0 * qp * self.A  # p = (q_free - q_ref) @ pA + (qdot_0 - qdot_ref) pB
-        self._pB = 2.0 * qv * self.B.sum(axis=0)
-        self._Bt = np.ascontiguousarray(self.B.T)
+        # the ALM's constraint rows F(u) = off + u G': qdot at the end of every block (qdot_1..qdot_N without
+        # blocking; within a block qdot is linear in k, so its bound holds at every stage iff it holds at the
+        # block's ends), and q_N with the hard terminal (Eq. 19)
+        self._ends = np.cumsum(cfg.blocks or (1,) * N) - 1
+        Gv = self.B[self._ends]
+        G = np.vstack([Gv, self.A[-1:]]) if cfg.terminal == "hard" else Gv
+        self._G, self._Gt = G, np.ascontiguousarray(G.T)
+        nm = cfg.n_moves
+        # inner="ssn": the box |u| <= qddot_max is ALM rows too (below G's), the inner problem unconstrained
+        self._Gs = np.vstack([G, np.eye(nm)]) if cfg.inner == "ssn" else None
+        self._Gst = None if self._Gs is None else np.ascontiguousarray(self._Gs.T)
+        self._n_rows = G.shape[0] + (nm if cfg.inner == "ssn" else 0)  # the multipliers' columns
+        if self._Gs is not None:  # the KKT solves of inner="ssn" (_kkt): H^-1 G' and G H^-1 G', once
+            self._HinvGt = np.linalg.solve(self.H, self._Gst)
+            self._S = self._Gs @ self._HinvGt
+            self._Hinv = np.linalg.inv(self.H)
+            self._kkt_reg = 1e-12 * float(self._S.diagonal().max())
+            self._GsHinv = self._Gs @ self._Hinv
+        self._LB = float(np.linalg.eigvalsh(G.T @ G)[-1])
+        self._wq, self._wv = wq, wv
+        # uniform weights (the seed: no Q_N, no terminal cost): the seed's own expressions, bit for bit
+        self._uniform = bool((wq == wq[0]).all() and (wv == wv[0]).all())
+        self._pA = (2.0 * wq)[:, None] * self.A  # p = (q_free - q_ref) @ pA + (qdot_0 - qdot_ref) @ pBm
+        self._pBm = (2.0 * wv)[:, None] * self.B
+        self._pB = 2.0 * wv[0] * self.B.sum(axis=0) if self._uniform else self._pBm.sum(axis=0)
         self._kts = cfg.ts * np.arange(1, N + 1)
-        # B_A' B_A for every set A of stages whose velocity bound is violated (bit k: stage k + 1)
-        self._pow2 = 1 << np.arange(N)
-        self._hess_piece = np.stack([self.B.T @ np.diag([float(a >> k & 1) for k in range(N)]) @ self.B
-                                     for a in range(1 << N)])
+        # G_A' G_A for every set A of violated constraint rows (bit k: row k), when there are few rows
+        nc = G.shape[0]
+        self._pow2 = 1 << np.arange(nc)
+        self._hess_piece = (np.stack([G.T @ np.diag([float(a >> k & 1) for k in range(nc)]) @ G
+                                      for a in range(1 << nc)]) if nc <= _MAX_PIECE_ROWS else None)
+        self._warned_terminal = False
         self._last: MPCSolution | None = None
 
     # ------------------------------------------------------------------ public API
     def solve(self, q, qdot, q_ref, qdot_ref=None, warm_start=None) -> MPCSolution:
         """Solve the MPC at the state ``(q, qdot)`` (each ``(n_joints,)``, rad and rad/s) toward ``q_ref``
-        (rad) and ``qdot_ref`` (rad/s, default 0). ``warm_start``: a previous :class:`MPCSolution` (its u,
-        multipliers and L-BFGS memory; ignored if it has another shape) or an ``(n_joints, N)`` control
-        sequence."""
+        (rad) and ``qdot_ref`` (rad/s, default 0): points ``(n_joints,)`` (held or ramped over the horizon,
+        ``MPCConfig.reference``) or trajectories ``(n_joints, N + 1)`` at the stage times 0, ts, ..., N ts
+        (a preview of the reference). ``warm_start``: a previous :class:`MPCSolution` (its u, multipliers and
+        L-BFGS memory; ignored if it has another shape) or an ``(n_joints, n_moves)`` move sequence."""
         return self._solve_checked(q, qdot, q_ref, qdot_ref, warm_start, self.n_joints)
 
     def solve_batch(self, q, qdot, q_ref, qdot_ref=None, warm_start=None) -> MPCSolution:
@@ -269,10 +442,15 @@ class JointMPC:
 
         Raises :class:`SolverNotConverged` (carrying the solution) when the tolerances were not met within the
         iteration limits — apply :func:`safe_stop` for that period. Warns (``RuntimeWarning``) when a joint
-        started beyond its velocity limit; the command then brakes it at full deceleration.
+        started beyond its velocity limit; the command then brakes it at full deceleration. With
+        ``terminal="hard"``, warns once per controller (until :meth:`reset`) when the terminal equality is out of
+        reach for some joint; those joints are solved with the soft terminal cost (module docstring).
         """
         sol = self.solve(q, qdot, q_ref, qdot_ref, warm_start=self._last)
         self._last = sol
+        if sol.terminal_infeasible is not None and sol.terminal_infeasible.any() and not self._warned_terminal:
+            self._warned_terminal = True
+            self._warn_terminal(sol, q, qdot)
         if not sol.converged:
             bad = np.flatnonzero(~sol.joint_converged).tolist()
             raise SolverNotConverged(
@@ -284,87 +462,226 @@ class JointMPC:
                           "bound is relaxed to full braking", RuntimeWarning, stacklevel=2)
         return sol.u0
 
+    def _warn_terminal(self, sol: MPCSolution, q, qdot) -> None:
+        cfg = self.config
+        bad = np.flatnonzero(sol.terminal_infeasible)
+        name = cfg.preset_name
+        who = f"preset {name!r}" if name else "a custom MPCConfig"
+        warnings.warn(
+            f"JointMPC ({who}, terminal='hard'): the terminal constraint of Eq. 19 (q_N = q_ref_N after "
+            f"{cfg.horizon * cfg.ts:g} s) is out of reach for joints {bad.tolist()} from the state "
+            f"q = {np.round(np.asarray(q, float)[bad], 4).tolist()} rad, qdot = "
+            f"{np.round(np.asarray(qdot, float)[bad], 4).tolist()} rad/s under the limits; those joints use "
+            f"the soft terminal cost (terminal_weight = {cfg.terminal_weight:g}) instead. Warned once per "
+            "controller; every solve flags such joints in MPCSolution.terminal_infeasible", RuntimeWarning,
+            stacklevel=3)
+
     @property
     def last_solution(self) -> MPCSolution | None:
         """The solution of the latest :meth:`step` (its warm start for the next one)."""
         return self._last
 
     def reset(self) -> None:
-        """Forget the warm start kept by :meth:`step`."""
+        """Forget the warm start kept by :meth:`step` (and re-arm the once-only terminal warning)."""
         self._last = None
+        self._warned_terminal = False
 
     def objective(self, q, qdot, q_ref, u, qdot_ref=None) -> np.ndarray:
-        """Eq. 21 for control sequences ``u`` (M, N) from states ``q``, ``qdot`` (M,), by :func:`rollout`."""
+        """Eq. 21 (with Q_N and the terminal cost of the config) for move sequences ``u`` (M, n_moves) from
+        states ``q``, ``qdot`` (M,), by :func:`rollout` of the stage accelerations ``u E'``; ``q_ref`` /
+        ``qdot_ref`` as in :meth:`solve` (points or (M, N + 1) trajectories, :meth:`stage_references`)."""
         cfg = self.config
-        qs, vs = rollout(q, qdot, u, cfg.ts)
-        vr = 0.0 if qdot_ref is None else np.asarray(qdot_ref, dtype=np.float64)[..., None]
-        eq = qs - np.asarray(q_ref, dtype=np.float64)[..., None]
-        ev = vs - vr
-        return cfg.Q[0] * (eq * eq).sum(-1) + cfg.Q[1] * (ev * ev).sum(-1) + cfg.R * (np.asarray(u) ** 2).sum(-1)
+        ustage = np.asarray(u, dtype=np.float64) @ self.E.T
+        qs, vs = rollout(q, qdot, ustage, cfg.ts)
+        r, rd = self.stage_references(q_ref, qdot_ref)
+        eq, ev = qs - r, vs - rd
+        if self._uniform:  # the seed's expression (bit for bit)
+            return cfg.Q[0] * (eq * eq).sum(-1) + cfg.Q[1] * (ev * ev).sum(-1) + cfg.R * (ustage**2).sum(-1)
+        wq, wv = np.r_[cfg.Q[0], self._wq], np.r_[cfg.Q[1], self._wv]
+        return (eq * eq * wq).sum(-1) + (ev * ev * wv).sum(-1) + cfg.R * (ustage**2).sum(-1)
 
     # ------------------------------------------------------------------ internals
+    def _stage_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Weights of (q_k - r_k)^2 and (qdot_k - rdot_k)^2 for k = 1..N: Q, the last Q_N (Eq. 19's l_N), plus
+        the terminal cost ``terminal_weight`` on q_N with ``terminal`` "soft" or "hard" (zero on the hard
+        problem's feasible set, the fallback's cost where the equality is out of reach)."""
+        cfg = self.config
+        N = cfg.horizon
+        wq, wv = np.full(N, float(cfg.Q[0])), np.full(N, float(cfg.Q[1]))
+        if cfg.Q_N is not None:
+            wq[-1], wv[-1] = cfg.Q_N
+        if cfg.terminal != "none":
+            wq[-1] += cfg.terminal_weight
+        return wq, wv
+
+    def stage_references(self, q_ref, qdot_ref=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(r, rdot)``, each (M, N + 1): the reference of stages 0..N that the cost compares with. A point
+        reference (M,) is held over the horizon (``reference="hold"``, the seed) or extrapolated at
+        ``qdot_ref`` (``"ramp"``: ``r_k = q_ref + k ts qdot_ref``); an (M, N + 1) trajectory is used as given,
+        with ``qdot_ref`` (M,) held or (M, N + 1) as given (default 0)."""
+        q_ref = np.asarray(q_ref, dtype=np.float64)
+        N = self.config.horizon
+        vr = np.zeros(q_ref.shape[:1]) if qdot_ref is None else np.asarray(qdot_ref, dtype=np.float64)
+        if q_ref.ndim == 2:
+            return q_ref, np.broadcast_to(vr if vr.ndim == 2 else vr[:, None], q_ref.shape)
+        k = np.arange(N + 1) * self.config.ts
+        ramp = vr[..., None] * k if self.config.reference == "ramp" else 0.0 * k
+        return q_ref[..., None] + ramp, np.broadcast_to(vr[..., None], q_ref.shape + (N + 1,))
+
+    def terminal_reach(self, qdot, bound=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``, each (M,): the interval of ``q_N - q_free_N`` (``q_free_N = q_0 + N ts qdot_0``) that
+        some admissible move sequence reaches from ``qdot`` (M,): |u| <= qddot_max and the velocity bounds of
+        the solver's rows, ``|qdot_k| <= bound[:, k - 1]`` at the last stage k of every block (``bound`` (M, N),
+        default qdot_max at every stage). Greedy and exact: q_N - q_free_N grows with every block-end velocity
+        (a block of n stages moves ``n ts (qdot_start + qdot_end) / 2`` beyond the free response's share), and
+        accelerating each block as hard as the box and its end's bound allow maximises every block-end velocity
+        (the largest reachable end velocity of a block grows with its start); the lower end mirrors it."""
+        cfg = self.config
+        v0 = np.asarray(qdot, dtype=np.float64)
+        bnd = (np.full((v0.shape[0], cfg.horizon), cfg.qdot_max) if bound is None
+               else np.asarray(bound, dtype=np.float64))[:, self._ends]
+        blocks = cfg.blocks or (1,) * cfg.horizon
+        up = np.empty((2, v0.shape[0], len(blocks)))
+        for side, v in enumerate((v0.copy(), -v0)):  # the lower end: the upper end of the mirrored problem
+            for b, n in enumerate(blocks):
+                ub = np.minimum(cfg.qddot_max, (bnd[:, b] - v) / (n * cfg.ts))
+                up[side, :, b] = ub
+                v = v + n * cfg.ts * ub
+        a = self.A[-1]
+        return -(up[1] @ a), up[0] @ a
+
     def _solve_checked(self, q, qdot, q_ref, qdot_ref, warm_start, n) -> MPCSolution:
         t0 = time.perf_counter()
         q = _vector("q", q, n)
         M = q.shape[0]
         qdot = _vector("qdot", qdot, M)
-        q_ref = _vector("q_ref", q_ref, M)
-        qdot_ref = None if qdot_ref is None else _vector("qdot_ref", qdot_ref, M)
-        N = self.config.horizon
+        N, nm = self.config.horizon, self.config.n_moves
+        q_ref = _reference("q_ref", q_ref, M, N)
+        qdot_ref = None if qdot_ref is None else _reference("qdot_ref", qdot_ref, M, N, like=q_ref)
         u = y = mem = None
         if isinstance(warm_start, MPCSolution):
-            if warm_start.u.shape == (M, N):
+            if warm_start.u.shape == (M, nm) and warm_start.multipliers.shape == (M, self._n_rows):
                 u, y, mem = warm_start.u, warm_start.multipliers, warm_start._memory
         elif warm_start is not None:
             u = np.asarray(warm_start, dtype=np.float64)
-            if u.shape != (M, N) or not np.isfinite(u).all():
-                raise ValueError(f"JointMPC: warm_start must be an MPCSolution or a finite ({M}, {N}) array, "
+            if u.shape != (M, nm) or not np.isfinite(u).all():
+                raise ValueError(f"JointMPC: warm_start must be an MPCSolution or a finite ({M}, {nm}) array, "
                                  f"got shape {u.shape}")
         sol = self._solve(q, qdot, q_ref, qdot_ref, u, y, mem)
         sol.seconds = time.perf_counter() - t0
         return sol
 
+    def _linear_term(self, q0, v0, qr, vr):
+        """``(p, f0, eq)`` of f(u) = 1/2 u H u' + p u' + f0, and the free response errors ``eq`` (M, N) of
+        q_k - r_k (k = 1..N), for the references of :meth:`stage_references`."""
+        cfg = self.config
+        wq, wv = self._wq, self._wv
+        if qr.ndim == 1:  # a point reference: held (the seed) or extrapolated at qdot_ref ("ramp")
+            d0 = q0 - qr
+            ev = v0 if vr is None else v0 - vr
+            eq = d0[:, None] + (ev if cfg.reference == "ramp" else v0)[:, None] * self._kts
+            p = eq @ self._pA + ev[:, None] * self._pB
+            if self._uniform:  # the seed's expression (bit for bit)
+                f0 = cfg.Q[0] * (_rowdot(eq, eq) + d0 * d0) + cfg.Q[1] * (cfg.horizon + 1) * ev * ev
+            else:
+                f0 = _rowdot(eq * wq, eq) + cfg.Q[0] * d0 * d0 + (wv.sum() + cfg.Q[1]) * ev * ev
+            return p, f0, eq
+        # a trajectory over stages 0..N; qdot_ref a point (held) or a trajectory
+        d0 = q0 - qr[:, 0]
+        eq = q0[:, None] - qr[:, 1:] + v0[:, None] * self._kts
+        vrk = 0.0 if vr is None else (vr if vr.ndim == 2 else vr[:, None])
+        evk = np.broadcast_to(v0[:, None] - vrk, qr.shape)
+        p = eq @ self._pA + evk[:, 1:] @ self._pBm
+        f0 = (_rowdot(eq * wq, eq) + cfg.Q[0] * d0 * d0 + _rowdot(evk[:, 1:] * wv, evk[:, 1:])
+              + cfg.Q[1] * evk[:, 0] ** 2)
+        return p, f0, eq
+
+    def _bounds(self, v0, eq):
+        """``(off, lo, hi, relaxed, infeasible)``: the ALM's rows ``F(u) = off + u G'`` in ``[lo, hi]`` — the
+        velocity bounds at the block ends (relaxed to full braking after an infeasible start) and, with
+        ``terminal="hard"``, ``q_N = r_N`` where it is reachable, unbounded (the soft cost alone) where it is
+        not."""
+        cfg = self.config
+        M, N = v0.shape[0], cfg.horizon
+        speed = np.abs(v0)
+        relaxed = speed > cfg.qdot_max + cfg.ts * cfg.qddot_max
+        bnd = np.full((M, N), cfg.qdot_max)
+        if relaxed.any():  # infeasible start: relax to full braking (module docstring)
+            bnd = np.maximum(bnd, (speed[:, None] - self._kts * cfg.qddot_max) * relaxed[:, None])
+        if cfg.terminal != "hard":
+            if cfg.blocks is not None:
+                bnd = bnd[:, self._ends]
+            return v0[:, None], -bnd, bnd, relaxed, None
+        r_lo, r_hi = self.terminal_reach(v0, bnd)
+        need = -eq[:, -1]  # q_N - q_free_N that puts q_N on r_N
+        infeasible = (need < r_lo + _REACH_MARGIN) | (need > r_hi - _REACH_MARGIN)
+        t_lo = np.where(infeasible, -np.inf, 0.0)[:, None]
+        bnd = bnd[:, self._ends]
+        off = np.concatenate([np.repeat(v0[:, None], bnd.shape[1], axis=1), eq[:, -1:]], axis=1)
+        return off, np.hstack([-bnd, t_lo]), np.hstack([bnd, -t_lo]), relaxed, infeasible
+
     def _solve(self, q0, v0, qr, vr, u, y, mem) -> MPCSolution:
         """Algorithm 3 for every row. The penalty restarts at c_0 each solve (warm starts carry u, y and the
         L-BFGS memory): a penalty that only grows would make every later solve stiffer."""
         cfg = self.config
-        M, N = q0.shape[0], cfg.horizon
-        amax, vmax, tol = cfg.qddot_max, cfg.qdot_max, cfg.tol
+        M, nm, nc = q0.shape[0], cfg.n_moves, self._n_rows
+        amax, tol = cfg.qddot_max, cfg.tol
         mx, mn = np.maximum, np.minimum
-        # problem data: f(u) = 1/2 u H u' + p u' + f0;  F1(u) = qdot_{1..N} = v0 + u B'
-        d0 = q0 - qr
-        eq = d0[:, None] + v0[:, None] * self._kts  # free response q_k - q_ref, k = 1..N
-        ev = v0 if vr is None else v0 - vr
-        p = eq @ self._pA + ev[:, None] * self._pB
-        v0c = v0[:, None]
-        speed = np.abs(v0)
-        relaxed = speed > vmax + cfg.ts * amax
-        bnd = np.full((M, N), vmax)
-        if relaxed.any():  # infeasible start: relax to full braking (module docstring)
-            bnd = mx(bnd, (speed[:, None] - self._kts * amax) * relaxed[:, None])
-        lo = -bnd
-        u = np.zeros((M, N)) if u is None else mn(mx(u, -amax), amax)
-        y = np.zeros((M, N)) if y is None else y
+        p, f0, eq = self._linear_term(q0, v0, qr, vr)
+        off, lo, hi, relaxed, infeasible = self._bounds(v0, eq)
+        ssn = cfg.inner == "ssn"
+        G, Gt = (self._Gs, self._Gst) if ssn else (self._G, self._Gt)
+        if ssn:  # the box as rows: F(u) = [off + u G', u] in [[lo, hi], [-amax, amax]]
+            nv = self._G.shape[0]
+            full = np.empty((3, M, nc))
+            full[0, :, :nv], full[1, :, :nv], full[2, :, :nv] = off, lo, hi
+            full[0, :, nv:], full[1, :, nv:], full[2, :, nv:] = 0.0, -amax, amax
+            off, lo, hi = full
+        u = np.zeros((M, nm)) if u is None else mn(mx(u, -amax), amax)
+        y = np.zeros((M, nc)) if y is None else y
+        if infeasible is not None:
+            y = np.where(np.isinf(hi), 0.0, y)
         c = np.full(M, cfg.penalty0)
-        if cfg.direction == "newton":
+        if cfg.direction == "newton" or ssn:
             mem = None
-        elif mem is None or mem.S.shape != (cfg.lbfgs_memory, M, N):
-            mem = _LBFGSMemory(cfg.lbfgs_memory, M, N)
+        elif mem is None or mem.S.shape != (cfg.lbfgs_memory, M, nm):
+            mem = _LBFGSMemory(cfg.lbfgs_memory, M, nm)
         else:
             mem = mem.copy()
         done = np.zeros(M, dtype=bool)
+        F1 = None
+        if ssn:  # the warm start's active set (its multipliers' signs) is nearly the new one (cold: none)
+            kkt = _KKTData(self, p, off, lo, hi, tol, cfg.terminal == "hard")
+            side = np.sign(y)
+            for k in range(_KKT_TRIES):  # primal-dual active-set steps: a row that a guess violates joins,
+                u_k, y_k, F_k, ok = kkt.solve(side)  # one whose multiplier has the wrong sign leaves
+                if k == 0 and ok.all():
+                    u, y, F1, done = u_k, y_k, F_k, ok
+                    break
+                ok &= ~done  # rows not solved keep the warm start (a failed guess's u, y are no start for the ALM)
+                u, y = np.where(ok[:, None], u_k, u), np.where(ok[:, None], y_k, y)
+                done |= ok
+                if done.all():
+                    break
+                side = np.where(F_k > kkt.hi_t, 1.0,
+                                np.where(F_k < kkt.lo_t, -1.0, np.where(y_k * side > 0.0, side, 0.0)))
         g_prev = np.full(M, np.inf)
         inner_total = outer = 0
-        for outer in range(1, cfg.max_outer + 1):  # noqa: B007 (the count is reported after the loop)
+        if F1 is None:
+            F1 = off + u @ Gt
+        for outer in range(1, cfg.max_outer + 1 if not done.all() else 1):  # noqa: B007 (reported below)
             cc = c[:, None]
             yc = y / cc
-            gamma = 0.95 / (self._Lf + c * self._LB)
-            u, it, ok = _panoc(u, self.H, p, self._Bt, self.B, v0c + yc, bnd, c, gamma, amax, cfg.opt_tol,
-                               cfg.max_inner, mem, ~done, self._hess_piece, self._pow2)
+            if ssn:
+                u, it, ok = _ssn(u, self.H, p, Gt, G, off + yc, lo, hi, c, cfg.opt_tol, cfg.max_inner, ~done)
+            else:
+                gamma = 0.95 / (self._Lf + c * self._LB)
+                u, it, ok = _panoc(u, self.H, p, Gt, G, off + yc, lo, hi, c, gamma, amax, cfg.opt_tol,
+                                   cfg.max_inner, mem, ~done, self._hess_piece, self._pow2)
             inner_total += it
-            F1 = v0c + u @ self._Bt
+            F1 = off + u @ Gt
             z = F1 + yc
-            piz = mn(mx(z, lo), bnd)
+            piz = mn(mx(z, lo), hi)
             gn = np.maximum.reduce(np.abs(F1 - piz), 1)  # Alg. 3: |g|_inf, g = F1(u) - Pi_C(F1(u) + y / c)
             conv = (gn <= tol) & ok
             if done.any():
@@ -380,12 +697,23 @@ class JointMPC:
             done = done | conv
             if done.all():
                 break
-        viol = max(float((np.abs(F1) - bnd).max()), float(np.abs(u).max()) - amax, 0.0)
-        f0 = cfg.Q[0] * (_rowdot(eq, eq) + d0 * d0) + cfg.Q[1] * (N + 1) * ev * ev
+        if ssn:
+            if outer:  # the active set the ALM found, solved exactly (rows where it is not optimal keep the ALM's)
+                z = F1 + y / c[:, None]
+                side = np.sign(z - mn(mx(z, lo), hi))
+                u_k, y_k, _, ok = kkt.solve(side)
+                ok &= done
+                u, y = np.where(ok[:, None], u_k, u), np.where(ok[:, None], y_k, y)
+                F1 = off + u @ Gt
+            if (np.abs(u) > amax).any():  # the box rows hold to tol: apply the box exactly (qdot moves <= N ts tol)
+                u = mn(mx(u, -amax), amax)
+                F1 = off + u @ Gt
+        viol = max(float(mx(F1 - hi, lo - F1).max()), float(np.abs(u).max()) - amax, 0.0)
         cost = _rowdot(u, 0.5 * (u @ self.H) + p) + f0
         return MPCSolution(u=u, u0=u[:, 0].copy(), cost=cost, max_violation=viol, outer_iters=outer,
                            inner_iters=inner_total, converged=bool(done.all()), seconds=0.0, multipliers=y,
-                           penalty=c, relaxed=relaxed, joint_converged=done, _memory=mem)
+                           penalty=c, relaxed=relaxed, joint_converged=done, terminal_infeasible=infeasible,
+                           _memory=mem)
 
 
 class _LBFGSMemory:
@@ -420,13 +748,18 @@ class _LBFGSMemory:
             self.c = c.copy()
 
 
+_REACH_MARGIN = 1e-6  # rad: a terminal target this close to the edge of its reachable interval counts as out of reach
+_MAX_PIECE_ROWS = 8  # Newton: tabulate G_A' G_A for up to 2^8 sets of violated rows, else form it per iteration
+_KKT_TRIES = 8  # ssn: active-set guesses from the warm start before the ALM runs
+_EDGE = 1e-9  # ssn: a row this close to the edge of its interval counts as on the active piece
 _MAX_BACKTRACK = 10  # halvings of tau before the projected-gradient step (tau = 0)
 _SIGMA = 0.5 * 0.05  # FBE decrease: beta (1 - gamma L) / (2 gamma) |r|^2 with beta = 0.5, gamma L = 0.95
 
 
-def _panoc(u, H, p, Bt, B, w, bnd, c, gamma, amax, tol, max_iter, mem, active, hess_piece, pow2):
+def _panoc(u, H, p, Bt, B, w, lo, bnd, c, gamma, amax, tol, max_iter, mem, active, hess_piece, pow2):
     """PANOC (Stella et al. 2017; OpEn) on ``psi(u) = 1/2 u H u' + p u' + c/2 dist_C(u B' + w)^2`` over
-    ``|u| <= amax``, row-wise for a batch of independent problems; rows with ``active = False`` stay as they are.
+    ``|u| <= amax``, ``C`` the box ``[lo, bnd]`` (per row and constraint row), row-wise for a batch of
+    independent problems; rows with ``active = False`` stay as they are.
 
     Each iteration: forward-backward step ``u_bar = Pi_U(u - gamma grad psi(u))`` (Eq. 20), fixed-point residual
     ``r = u - u_bar``, a direction ``d``, and ``u+ = u - (1 - tau) r + tau d`` with the largest ``tau`` in
@@ -461,7 +794,6 @@ def _panoc(u, H, p, Bt, B, w, bnd, c, gamma, amax, tol, max_iter, mem, active, h
     gc = gamma[:, None]
     half_c = 0.5 * c
     inv2g = 0.5 / gamma
-    lo = -bnd
     sig = _SIGMA * inv2g
     thr = tol * gamma
 
@@ -497,7 +829,11 @@ def _panoc(u, H, p, Bt, B, w, bnd, c, gamma, amax, tol, max_iter, mem, active, h
             d = -q
         else:  # Newton direction of the residual map on the current piece
             free = np.abs(fw) < amax
-            hess = H + c3 * hess_piece[((z < lo) | (z > bnd)) @ pow2]
+            viol = (z < lo) | (z > bnd)
+            if hess_piece is not None:
+                hess = H + c3 * hess_piece[viol @ pow2]
+            else:  # many constraint rows: G_A' G_A formed for this iteration's violated set A
+                hess = H + c3 * ((Bt * viol[:, None, :]) @ B)
             K = np.where(free[:, :, None], hess, eye)
             d = np.linalg.solve(K, (-ra * (1.0 + free * scale_free))[:, :, None])[:, :, 0]
         # FBE line search: u+ = u - r + tau (r + d), tau = 1, 1/2, ..., then 0 (the projected-gradient step)
@@ -536,6 +872,122 @@ def _panoc(u, H, p, Bt, B, w, bnd, c, gamma, amax, tol, max_iter, mem, active, h
         conv |= ~active
         ub = np.where(active[:, None], ub, u)
     return ub, it, conv
+
+
+def _ssn(u, H, p, Gt, G, w, lo, hi, c, tol, max_iter, active):
+    """The inner solver of ``inner="ssn"``: semismooth Newton with an exact line search on the convex
+    piecewise quadratic ``psi(u) = 1/2 u H u' + p u' + c/2 dist_C(u G' + w)^2`` (``C`` the box ``[lo, hi]``
+    per row; no projection, the box on u is rows of ``G`` here), row-wise for a batch of independent problems
+    — the inner method of QPALM (B. Hermans, A. Themelis, P. Patrinos, "QPALM: a proximal augmented Lagrangian
+    method for nonconvex quadratic programs", Math. Prog. Comp. 2022), without its proximal term (R > 0
+    makes psi strongly convex).
+
+    Each iteration: the Newton direction of psi on its current piece, ``d = -(H + c G_A' G_A)^-1 grad psi``
+    (A the rows outside their interval), and the exact minimiser ``t`` of ``psi(u + t d)``: its derivative
+    is piecewise linear and nondecreasing in ``t`` with kinks where a row crosses ``lo`` or ``hi``, so it is
+    evaluated at every kink and interpolated on the segment where it changes sign (no tolerance, no
+    backtracking). The conditioning of H does not slow it, unlike the projected-gradient steps PANOC falls back
+    on. Stops when ``|grad psi|_inf <= tol`` (PANOC's ``|r|_inf / gamma`` without the box). Returns
+    ``(u, iterations, converged)``; rows with ``active = False`` stay as they are.
+    """
+    absmax, dot = np.maximum.reduce, _rowdot
+    cc, c3 = c[:, None], c[:, None, None]
+
+    def state(u):
+        uH = u @ H
+        z = u @ Gt + w
+        e = z - np.minimum(np.maximum(z, lo), hi)
+        return uH, z, e, uH + p + cc * (e @ G)
+
+    uH, z, e, g = state(u)
+    act = active & (absmax(np.abs(g), 1) > tol)
+    it = 0
+    while it < max_iter and act.any():
+        it += 1
+        # the piece: rows outside their interval, and rows on its edge (where the exact step below stops)
+        out = (z < lo + _EDGE) | (z > hi - _EDGE)
+        d = -np.linalg.solve(H + c3 * ((Gt * out[:, None, :]) @ G), g[:, :, None])[:, :, 0] * act[:, None]
+        # psi(u + t d)' = gd + t dHd + c sum_i dz_i e_i(t), e_i(t) the excess of z_i + t dz_i over [lo_i, hi_i]
+        dz = d @ Gt
+        dHd = dot(d @ H, d)
+        gd = dot(d, uH + p)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kinks = np.concatenate([(lo - z) / dz, (hi - z) / dz], axis=1)
+        kinks = np.where(np.isfinite(kinks) & (kinks >= 0.0), kinks, np.inf)
+        if (kinks[act] > 1.0).all():  # no row changes side before the Newton point: psi is quadratic there
+            step = np.ones(u.shape[0])
+        else:
+            step = _exact_step(kinks, z, dz, dHd, gd, lo, hi, c)
+        step = np.where(act, step, 0.0)
+        u = u + step[:, None] * d
+        uH, z, e, g = state(u)
+        act &= absmax(np.abs(g), 1) > tol
+    conv = (absmax(np.abs(g), 1) <= tol) | ~active
+    return u, it, conv
+
+
+class _KKTData:
+    """The QP ``min 1/2 u H u' + p u'`` s.t. ``lo <= off + u G' <= hi`` (``G`` = ``mpc._Gs``, rows (M, R)), solved
+    on guessed active sets (:meth:`solve`). With the active rows' equalities ``G_A u' = b_A``:
+    ``u = u_free - y G H^-1`` and ``F = off + u G' = F_free - y S``, ``S = G H^-1 G'`` (precomputed), where
+    ``(S_AA + 1e-12 s I) y_A = F_free,A - b_A`` (``u_free = -p H^-1`` the unconstrained optimum; the tiny
+    regularisation, ``s`` the largest diagonal of S, keeps dependent active rows solvable)."""
+
+    __slots__ = ("mpc", "u_free", "F_free", "lo", "hi", "lo_t", "hi_t", "fixed")
+
+    def __init__(self, mpc, p, off, lo, hi, tol, has_fixed):
+        self.mpc, self.lo, self.hi = mpc, lo, hi
+        self.u_free = -(p @ mpc._Hinv)
+        self.F_free = off + self.u_free @ mpc._Gst
+        self.lo_t, self.hi_t = lo - tol, hi + tol
+        self.fixed = (lo == hi) if has_fixed else False
+
+    def solve(self, side):
+        """``side`` (M, R): +1 / -1 where a row is taken to sit on ``hi`` / ``lo`` (rows with ``lo == hi``
+        always), 0 where it is taken to be free. Returns ``(u, y, F, ok)``: ``ok`` where the guess was right —
+        every row within ``[lo - tol, hi + tol]`` (the ALM's own tolerance) and every multiplier of the right
+        sign — so ``u`` is the optimum (the KKT conditions suffice for a convex QP) and ``y`` its multipliers in
+        the ALM's convention (``y > 0`` pushing a row down from ``hi``)."""
+        mpc = self.mpc
+        M, R = self.F_free.shape
+        on = (side != 0) | self.fixed
+        rhs = np.where(on, self.F_free - np.where(side < 0, self.lo, self.hi), 0.0)
+        K = mpc._S * (on[:, :, None] & on[:, None, :])
+        K.reshape(M, R * R)[:, :: R + 1] += np.where(on, mpc._kkt_reg, 1.0)
+        y = np.linalg.solve(K, rhs[:, :, None])[:, :, 0]
+        F = self.F_free - y @ mpc._S
+        ok = ((F >= self.lo_t) & (F <= self.hi_t) & (self.fixed | (y * side >= -1e-9))).all(axis=1)
+        return self.u_free - y @ mpc._GsHinv, y, F, ok
+
+
+def _exact_step(kinks, z, dz, dHd, gd, lo, hi, c):
+    """The minimiser ``t > 0`` of ``psi(u + t d)`` (:func:`_ssn`), row-wise: ``kinks`` (M, 2 R) the ``t`` where a
+    row crosses ``lo`` or ``hi`` (``inf`` for none), ``z`` (M, R) the rows at ``u``, ``dz`` their change along
+    ``d``, ``dHd`` and ``gd`` = ``d' (H u + p)`` (M,): psi' is ``gd + t dHd + c sum_i dz_i e_i(t)``."""
+    dot = _rowdot
+    cc = c[:, None]
+    finite = np.isfinite(kinks)
+    t = np.where(finite, kinks, 0.0)
+    zt = z[:, None, :] + t[:, :, None] * dz[:, None, :]
+    et = zt - np.minimum(np.maximum(zt, lo[:, None, :]), hi[:, None, :])
+    slope = gd[:, None] + t * dHd[:, None] + cc * (et * dz[:, None, :]).sum(axis=2)
+    below = finite & (slope < 0.0)
+    t_lo = np.where(below, kinks, 0.0).max(axis=1)  # the last kink where psi(u + t d) still falls (or 0)
+    z_lo = z + t_lo[:, None] * dz
+    s_lo = gd + t_lo * dHd + c * dot(z_lo - np.minimum(np.maximum(z_lo, lo), hi), dz)
+    rising = np.where(finite & ~below, kinks, np.inf)
+    k_hi = rising.argmin(axis=1)  # the first kink where it no longer falls
+    rows = np.arange(k_hi.size)
+    t_hi, s_hi = rising[rows, k_hi], slope[rows, k_hi]
+    # no kink after t_lo: the rows outside their interval stay so, psi'' = dHd + c sum_outside dz^2
+    z_far = z_lo + dz
+    curv = dHd + c * dot(dz * ((z_far < lo) | (z_far > hi)), dz)
+    last = ~np.isfinite(t_hi)
+    # psi' is linear between t_lo and t_hi (or beyond t_lo): its zero
+    span = np.where(last, 1.0, t_hi - t_lo)
+    rise = np.where(last, curv, s_hi - s_lo)
+    step = t_lo - s_lo * span / np.where(rise > 0.0, rise, np.inf)
+    return step
 
 
 @dataclass
