@@ -37,6 +37,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "pose3d-association": ("pose3d_association", "seed 002 Algorithm 1: depth priority vs PAF order on ground-truth "
                                                   "and CNN maps -> experiments/pose3d/"),
     "onnx-speed": ("onnx_speed", "the chosen forecaster on ORT, a graph per idea of issue 16 -> experiments/runtime/"),
+    "passby-real": ("passby_real", "seed 003 pass-by HMMs on real people (ETH / UCY), held-out scenes "
+                                   "-> experiments/passby_real/"),
 }
 
 
