@@ -9,9 +9,9 @@ import pytest
 
 from hriml.apps.bench import SUBCOMMANDS, main
 
-WHAT = ["forecast", "cold-start", "replay", "mpc", "pose3d", "humanoid", "multihuman", "tracker", "people-tracking",
-        "qtc",
-        "pose3d-reevaluate", "synthetic-stats", "onnx-speed"]
+WHAT = ["forecast", "cold-start", "replay", "mpc", "mpc-tracking", "pose3d", "humanoid", "multihuman", "tracker",
+        "people-tracking", "qtc", "pose3d-reevaluate", "synthetic-stats", "pose3d-association", "onnx-speed",
+        "passby-real"]
 
 
 def test_bench_writes_side_by_side_tables(tmp_path, capsys):
@@ -43,8 +43,9 @@ def test_help_lists_every_subcommand_on_one_line(capsys):
         main(["--help"])
     assert e.value.code == 0
     lines = capsys.readouterr().out.splitlines()
+    width = len("pose3d-association") + 2  # the longest name and two spaces
     for what, (_, summary) in SUBCOMMANDS.items():
-        assert [ln for ln in lines if ln.split()[:1] == [what]] == [f"  {what:<19}{summary}"]
+        assert [ln for ln in lines if ln.split()[:1] == [what]] == [f"  {what:<{width}}{summary}"]
 
 
 @pytest.mark.parametrize("args", [[], ["bogus"], ["--rows"]])
