@@ -2,12 +2,12 @@
 at its boundaries (iteration limits, bad input, infeasible starts)."""
 
 import math
-import os
 import warnings
 
 import numpy as np
 import pytest
 
+from hriml.quiet import fd1_silenced
 from hriml.robot.mpc import (
     JointMPC,
     MPCConfig,
@@ -93,16 +93,8 @@ def random_instances(M, seed=0):
 @pytest.fixture(scope="module")
 def reference():
     data = random_instances(N_INSTANCES)
-    # OSQP's C code prints polishing notes to fd 1 even when not verbose
-    saved = os.dup(1)
-    null = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(null, 1)
-    try:
+    with fd1_silenced():  # OSQP's C code prints polishing notes to fd 1 even when not verbose
         U, polish = solve_reference(*data)
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
     return data, U, polish
 
 

@@ -4,12 +4,12 @@ same QPs written here independently (stage by stage from Eq. 18) and solved by O
 
 import dataclasses
 import math
-import os
 import warnings
 
 import numpy as np
 import pytest
 
+from hriml.quiet import fd1_silenced
 from hriml.robot.mpc import PRESETS, JointMPC, MPCConfig, block_matrix, preset, rollout
 from hriml.robot.tracking_bound import best_tracking
 
@@ -77,9 +77,7 @@ def osqp_reference(cfg, q0, v0, R, RD, hard=None):
                  u=np.ones(A.shape[0]), eps_abs=1e-10, eps_rel=1e-10, polishing=True, verbose=False,
                  max_iter=1_000_000)
     out = np.zeros((len(q0), nm))
-    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    os.dup2(null, 1)  # OSQP's C code prints polishing notes to fd 1
-    try:
+    with fd1_silenced():  # OSQP's C code prints polishing notes to fd 1
         for i in range(len(q0)):
             k = np.arange(N + 1) * cfg.ts
             eq = q0[i] + k * v0[i] - R[i]
@@ -92,10 +90,6 @@ def osqp_reference(cfg, q0, v0, R, RD, hard=None):
             res = solver.solve(raise_error=False)
             assert res.info.status == "solved", (i, res.info.status)
             out[i] = res.x
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
     return out
 
 

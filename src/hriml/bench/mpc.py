@@ -35,6 +35,7 @@ import pandas as pd
 
 from hriml.files import atomic_write_text
 from hriml.machine import cpu_model
+from hriml.quiet import fd1_silenced
 from hriml.robot.mpc import JointMPC, MPCConfig, horizon_matrices
 from hriml.robot.ur5 import fk
 
@@ -92,22 +93,6 @@ class _OSQPController:
         v = qdot[:, None] + u @ self.B.T
         viol = max(float(np.abs(v).max()) - cfg.qdot_max, float(np.abs(u).max()) - cfg.qddot_max, 0.0)
         return u[:, 0].copy(), viol, 1, int(res.info.iter)
-
-
-def _silence_stdout():
-    """OSQP's C code prints polishing notes to fd 1 even with verbose=False: route fd 1 to /dev/null."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.close(devnull)
-    return saved
-
-
-def _restore_stdout(saved):
-    sys.stdout.flush()
-    os.dup2(saved, 1)
-    os.close(saved)
 
 
 def _scenario(name: str, n_steps: int, dt: float, seg_steps: int, rng: np.random.Generator):
@@ -248,11 +233,8 @@ def bench_mpc(n_steps: int = 2000, seed: int = 0, scenarios: tuple[str, ...] = (
                 except ImportError:
                     continue
                 env["osqp"] = osqp.__version__
-                saved = _silence_stdout()
-                try:
+                with fd1_silenced():  # OSQP's C code prints polishing notes to fd 1 even when not verbose
                     summary, sg = _run(solver, name, reference, seg, q0, n_steps, dt, cfg, settle_tol, fk)
-                finally:
-                    _restore_stdout(saved)
             elif solver in ("lbfgs", "newton"):
                 summary, sg = _run(solver, name, reference, seg, q0, n_steps, dt, cfg, settle_tol, fk)
             else:

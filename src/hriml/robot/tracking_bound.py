@@ -21,14 +21,13 @@ relative 1e-8 in those units: the limits hold to ~1e-4 relative (``BoundResult.m
 
 from __future__ import annotations
 
-import os
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from hriml.checks import finite_number
+from hriml.quiet import fd1_silenced
 
 __all__ = ["BoundResult", "best_tracking"]
 
@@ -99,13 +98,10 @@ def best_tracking(reference, q0, qdot0, dt: float = 0.02, qdot_max: float = 1.5,
         lin = np.zeros(2 * nq + T)
         lin[start:nq] = -2.0 * r[start:, j]
         solver = osqp.OSQP()
-        saved = _quiet()
-        try:  # OSQP's C code prints polishing notes to fd 1 even when not verbose
+        with fd1_silenced():  # OSQP's C code prints polishing notes to fd 1 even when not verbose
             solver.setup(P=P, q=lin, A=A, l=lo, u=hi, eps_abs=eps, eps_rel=eps, polishing=True, verbose=False,
                          max_iter=1_000_000)
             res = solver.solve(raise_error=False)
-        finally:
-            _loud(saved)
         if res.info.status != "solved" or res.x is None or not np.isfinite(res.x).all():
             raise RuntimeError(f"best_tracking: OSQP did not solve joint {j}: {res.info.status}")
         q[:, j], w[:, j], a[:, j] = res.x[:nq], res.x[nq:2 * nq], res.x[2 * nq:]
@@ -114,18 +110,3 @@ def best_tracking(reference, q0, qdot0, dt: float = 0.02, qdot_max: float = 1.5,
     viol = max(float(np.abs(qdot).max()) - vmax, float(np.abs(u).max()) - amax, 0.0)
     rms = float(np.sqrt(np.mean((q[start:] - r[start:]) ** 2)))
     return BoundResult(q=q, qdot=qdot, u=u, rms=rms, max_violation=viol, iterations=its)
-
-
-def _quiet() -> int:
-    sys.stdout.flush()
-    saved = os.dup(1)
-    null = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(null, 1)
-    os.close(null)
-    return saved
-
-
-def _loud(saved: int) -> None:
-    sys.stdout.flush()
-    os.dup2(saved, 1)
-    os.close(saved)
